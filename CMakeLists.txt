@@ -1,0 +1,106 @@
+cmake_minimum_required(VERSION 3.18)
+project(pas VERSION 0.1.0 LANGUAGES CXX)
+
+# The core is exact-arithmetic sensitive: ORCA must reproduce RVO2's float32 trajectories bit for
+# bit, which needs no FMA contraction and no fast-math anywhere in the core.
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(PAS_BUILD_TESTS "Build the GoogleTest suite of the core" ON)
+option(PAS_BUILD_PYTHON "Build the pybind11 module pas._core" ON)
+option(PAS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+
+set(PAS_CORE_FLAGS -ffp-contract=off -fno-fast-math -Wall -Wextra)
+if(PAS_SANITIZE)
+  list(APPEND PAS_CORE_FLAGS -fsanitize=address,undefined,float-divide-by-zero -fno-omit-frame-pointer
+       -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined,float-divide-by-zero)
+endif()
+
+# ---- the core: Eigen and the standard library only -------------------------------------------
+add_library(pas_core STATIC
+  cpp/src/orca.cc
+  cpp/src/rng.cc
+  cpp/src/laser.cc
+  cpp/src/grid.cc
+  cpp/src/crowd.cc
+  cpp/src/batch_env.cc
+)
+target_include_directories(pas_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>)
+target_link_libraries(pas_core PUBLIC Eigen3::Eigen Threads::Threads)
+target_compile_options(pas_core PRIVATE ${PAS_CORE_FLAGS})
+
+# ---- Python module ----------------------------------------------------------------------------
+if(PAS_BUILD_PYTHON)
+  find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE
+    cpp/bindings/module.cc
+    cpp/bindings/bind_orca.cc
+    cpp/bindings/bind_env.cc
+  )
+  target_link_libraries(_core PRIVATE pas_core)
+  target_compile_options(_core PRIVATE ${PAS_CORE_FLAGS})
+  if(SKBUILD)
+    install(TARGETS _core LIBRARY DESTINATION pas)
+  else()
+    # A plain CMake build drops the module next to the sources so that PYTHONPATH=python works.
+    set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/python/pas)
+  endif()
+endif()
+
+# ---- C++ tests --------------------------------------------------------------------------------
+if(PAS_BUILD_TESTS AND NOT SKBUILD)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  add_executable(pas_core_tests
+    cpp/tests/orca_golden_test.cc
+    cpp/tests/orca_validation_test.cc
+    cpp/tests/laser_test.cc
+    cpp/tests/grid_test.cc
+    cpp/tests/crowd_test.cc
+  )
+  target_link_libraries(pas_core_tests PRIVATE pas_core GTest::gtest GTest::gtest_main)
+  target_compile_options(pas_core_tests PRIVATE ${PAS_CORE_FLAGS})
+  target_compile_definitions(pas_core_tests PRIVATE
+    PAS_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tests/data")
+  include(GoogleTest)
+  gtest_discover_tests(pas_core_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+# ---- deployment: LCM messages, the ROS 1 driver and the fake robot (optional) -----------------
+# Built when their dependencies are found; nothing above depends on them. The lcm CMake package
+# is looked up normally and then in the site-packages of the Python that has the lcm wheel.
+option(PAS_BUILD_LCM "Generate the pas_lcm LCM types (C++, Python, Java) when lcm is found" ON)
+option(PAS_BUILD_ROS "Build the ROS 1 driver and fake robot when roscpp is found" ON)
+if(PAS_BUILD_LCM)
+  find_package(lcm CONFIG QUIET)
+  if(NOT lcm_FOUND)
+    find_package(Python 3.9 COMPONENTS Interpreter QUIET)
+    if(Python_Interpreter_FOUND)
+      execute_process(
+        COMMAND ${Python_EXECUTABLE} -c "import os, lcm; print(os.path.dirname(os.path.dirname(lcm.__file__)))"
+        OUTPUT_VARIABLE _pas_lcm_prefix OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+      if(_pas_lcm_prefix)
+        find_package(lcm CONFIG QUIET HINTS ${_pas_lcm_prefix} NO_DEFAULT_PATH)
+      endif()
+    endif()
+  endif()
+  if(lcm_FOUND)
+    include(${LCM_USE_FILE})
+    add_subdirectory(msgs)
+    if(PAS_BUILD_ROS AND NOT SKBUILD)
+      add_subdirectory(cpp/ros)
+    endif()
+  else()
+    message(STATUS "pas: lcm not found, skipping msgs/ and the ROS driver")
+  endif()
+endif()

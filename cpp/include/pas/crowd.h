@@ -1,0 +1,196 @@
+// The paper's circle-crossing scenario (SPEC section 2): one robot among ORCA humans who do not
+// see it, with the laser, both occupancy grids and their frame stacks.
+//
+// Units: metres, seconds, radians; world frame with the robot's goal at the origin.
+// Step order: robot action is limited and applied -> humans take one ORCA step -> the robot
+// moves -> reward and episode end are judged on the state after the move -> humans at their goal
+// get a new one -> laser, grids and stacks are built for the new state.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "pas/geometry.h"
+#include "pas/grid.h"
+#include "pas/laser.h"
+#include "pas/rng.h"
+
+namespace pas {
+
+namespace orca {
+template <typename Real>
+class Simulator;
+}
+
+enum class Kinematics : int { kHolonomic = 0, kUnicycle = 1 };
+
+// How O_t is computed: ray casting the simulated laser (default), or exact analytic shadows.
+enum class GridSource : int { kScan = 0, kAnalytic = 1 };
+
+// Per-step outcome codes; discomfort is reported when no episode end happened.
+enum InfoCode : std::int32_t {
+  kInfoNothing = 0,
+  kInfoSuccess = 1,
+  kInfoCollision = 2,
+  kInfoTimeout = 3,
+  kInfoDiscomfort = 4,
+};
+
+struct ScenarioParams {
+  double time_step = 0.25;        // [s], > 0
+  int max_steps = 200;            // episode length limit (50 s); reaching it truncates
+  // Humans.
+  int num_humans = 6;             // in [0, 1000]
+  double human_radius_min = 0.3;  // radius ~ U[min, max) [m]
+  double human_radius_max = 0.4;
+  double human_speed_min = 0.5;   // preferred speed ~ U[min, max) [m/s]
+  double human_speed_max = 1.5;
+  double circle_radius = 4.0;     // start / goal circle [m]
+  double spawn_noise = 1.0;       // start and goal noise ~ U[-n, n)^2 [m]
+  double spawn_gap = 0.25;        // extra clearance between spawns and goals [m]
+  // Human ORCA (RVO2 semantics).
+  double orca_neighbor_dist = 10.0;
+  double orca_time_horizon = 5.0;
+  double orca_time_horizon_obst = 5.0;
+  double orca_radius_pad = 0.01;   // ORCA radius = radius + pad + safety_space
+  double orca_safety_space = 0.15;
+  // Robot.
+  Kinematics kinematics = Kinematics::kHolonomic;
+  double robot_radius = 0.3;       // [m]
+  double robot_max_speed = 2.0;    // [m/s]
+  double robot_max_accel = 1.0;    // holonomic: |dv| <= max_accel * time_step per step [m/s^2]
+  double unicycle_max_dv = 0.1;    // unicycle: |dv| per step [m/s]
+  double unicycle_max_dtheta = 0.25;  // unicycle: |dtheta| per step [rad]
+  double start_half_width = 5.0;   // robot start ~ U[-w, w)^2 [m]
+  double min_start_goal_dist = 6.0;  // [m]
+  // Reward.
+  double success_reward = 10.0;
+  double collision_penalty = -5.0;
+  double discomfort_dist = 0.25;       // [m] surface gap
+  double discomfort_penalty_factor = 10.0;  // reward += factor * dt * (d_min - dist)
+  double progress_factor = 2.0;        // reward = factor * (d_goal(t-1) - d_goal(t))
+  double spin_penalty = 0.0;           // unicycle: reward -= spin_penalty * dtheta^2
+  double back_penalty = 0.0;           // unicycle: reward -= back_penalty * |v| when v < 0
+
+  void validate() const;  // throws std::invalid_argument naming the parameter
+};
+
+// ORCA parameters of the model-based robot (gt-orca / obs-orca baselines and data collection).
+struct RobotOrcaParams {
+  double neighbor_dist = 10.0;
+  int max_neighbors = 10;
+  double time_horizon = 5.0;
+  double time_horizon_obst = 5.0;
+  double safety_space = 0.15;  // added to every radius, robot and human
+  double pref_speed = 2.0;     // preferred speed towards the goal [m/s]
+  void validate() const;
+};
+
+struct EnvParams {
+  ScenarioParams scenario;
+  LaserParams laser;
+  GridParams grid;
+  GridSource grid_source = GridSource::kScan;
+  int obs_frames = 4;  // T_O: stacked observation grids, oldest first
+  int gt_frames = 1;   // stacked ground-truth grids (4 for the Seq-GT methods)
+  void validate() const;
+  int state_dim() const { return scenario.kinematics == Kinematics::kUnicycle ? 7 : 4; }
+};
+
+struct StepResult {
+  float reward = 0.0f;
+  bool terminated = false;
+  bool truncated = false;
+  std::int32_t code = kInfoNothing;
+  float min_dist = 0.0f;       // smallest surface gap robot-human after the move [m]
+  bool swept_collision = false;  // the bodies overlapped at some time during the step
+};
+
+// Running totals of the current episode.
+struct EpisodeStats {
+  std::uint64_t seed = 0;
+  int steps = 0;
+  double ret = 0.0;            // undiscounted return
+  double path_length = 0.0;    // [m]
+  int discomfort_steps = 0;
+  bool swept_collision = false;
+};
+
+class CrowdEnv {
+ public:
+  explicit CrowdEnv(const EnvParams& params);
+  ~CrowdEnv();
+  CrowdEnv(CrowdEnv&&) noexcept;
+  CrowdEnv& operator=(CrowdEnv&&) noexcept;
+
+  const EnvParams& params() const { return params_; }
+
+  // Starts the episode of `seed`: the same seed gives the same episode on every build.
+  void reset(std::uint64_t seed);
+
+  // Holonomic: action = desired world-frame velocity (vx, vy) [m/s]; the step keeps |dv| within
+  // max_accel * dt and |v| within max_speed. Unicycle: action = (dv [m/s], dtheta [rad]),
+  // clipped to their per-step limits, |v| <= max_speed. Non-finite actions count as zero.
+  StepResult step(double a0, double a1);
+
+  // The action the ORCA robot would take now: against every human (ground_truth) or only the
+  // humans detected in the current observation, at their observed positions and velocities.
+  Vec2 orca_action(bool ground_truth, const RobotOrcaParams& orca) const;
+
+  // Observation and ground-truth stacks, oldest frame first (codes of grid.h).
+  void copy_obs_stack(std::uint8_t* out) const;
+  void copy_gt_stack(std::uint8_t* out) const;
+  void robot_state(float* out) const;  // state_dim() values, see EnvParams::state_dim
+
+  // State, for evaluation, pictures and tests.
+  const Vec2& robot_position() const { return robot_pos_; }
+  const Vec2& robot_velocity() const { return robot_vel_; }
+  double robot_heading() const { return robot_theta_; }
+  double robot_speed_command() const { return unicycle_v_; }  // unicycle v
+  const Vec2& goal() const { return goal_; }
+  int num_humans() const { return static_cast<int>(humans_.size()); }
+  const std::vector<Circle>& humans() const { return humans_; }
+  const std::vector<Vec2>& human_velocities() const { return human_vel_; }
+  const std::vector<Vec2>& human_goals() const { return human_goal_; }
+  const std::vector<std::uint8_t>& detected() const { return detected_; }
+  const std::vector<int>& last_seen_step() const { return last_seen_; }  // -1: never
+  const std::vector<float>& scan() const { return ranges_; }
+  int step_count() const { return stats_.steps; }
+  const EpisodeStats& stats() const { return stats_; }
+
+ private:
+  void spawn_humans();
+  bool clear_of_others(int self, const Vec2& p, double r) const;
+  void renew_goal(int h);
+  void observe();  // laser, detection, grids, stacks
+  double min_gap() const;
+
+  EnvParams params_;
+  Laser laser_;
+  GridBuilder grids_;
+  std::unique_ptr<orca::Simulator<double>> crowd_;
+  Rng rng_;
+
+  Vec2 robot_pos_{0, 0}, robot_vel_{0, 0}, goal_{0, 0};
+  double robot_theta_ = 0.0, unicycle_v_ = 0.0, unicycle_omega_ = 0.0;
+  double prev_goal_dist_ = 0.0;
+  std::vector<Circle> humans_;
+  std::vector<double> human_pref_speed_;
+  std::vector<Vec2> human_vel_, human_goal_;
+  std::vector<std::uint8_t> detected_;
+  std::vector<int> last_seen_;
+  std::vector<Vec2> last_seen_pos_;
+  std::vector<Vec2> observed_vel_;
+  std::vector<Vec2> prev_human_;  // positions before the step (swept test)
+  std::vector<Circle> detections_;
+  std::vector<float> ranges_;
+  std::vector<std::int16_t> hit_ids_;
+  // Ring buffers of frames; head_ is the slot of the newest frame.
+  std::vector<std::uint8_t> obs_ring_, gt_ring_;
+  int obs_head_ = 0, gt_head_ = 0;
+  EpisodeStats stats_;
+};
+
+}  // namespace pas

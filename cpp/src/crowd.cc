@@ -1,0 +1,482 @@
+#include "pas/crowd.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "pas/orca.h"
+
+namespace pas {
+namespace {
+
+constexpr double kPi = 3.141592653589793;
+constexpr int kMaxSpawnTrials = 100;    // per human, as upstream
+constexpr int kMaxSpawnRestarts = 1000; // whole-crowd restarts before giving up
+
+using OrcaVec = orca::Vector2<double>;
+inline OrcaVec to_orca(const Vec2& v) { return {v.x(), v.y()}; }
+inline Vec2 from_orca(const OrcaVec& v) { return {v.x, v.y}; }
+
+void require(bool ok, const char* name, const char* rule, double value) {
+  if (!ok) {
+    std::ostringstream msg;
+    msg << name << " must be " << rule << ", got " << value;
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+bool finite(double v) { return std::isfinite(v); }
+
+double wrap_angle(double a) {
+  a = std::fmod(a + kPi, 2 * kPi);
+  if (a < 0) a += 2 * kPi;
+  return a - kPi;
+}
+
+}  // namespace
+
+void ScenarioParams::validate() const {
+  require(finite(time_step) && time_step > 0, "scenario.time_step", "> 0", time_step);
+  require(max_steps >= 1 && max_steps <= 1000000, "scenario.max_steps", "in [1, 1e6]", max_steps);
+  require(num_humans >= 0 && num_humans <= 1000, "scenario.num_humans", "in [0, 1000]",
+          num_humans);
+  require(finite(human_radius_min) && human_radius_min > 0, "scenario.human_radius_min", "> 0",
+          human_radius_min);
+  require(finite(human_radius_max) && human_radius_max >= human_radius_min,
+          "scenario.human_radius_max", ">= human_radius_min", human_radius_max);
+  require(finite(human_speed_min) && human_speed_min >= 0, "scenario.human_speed_min", ">= 0",
+          human_speed_min);
+  require(finite(human_speed_max) && human_speed_max >= human_speed_min,
+          "scenario.human_speed_max", ">= human_speed_min", human_speed_max);
+  require(finite(circle_radius) && circle_radius > 0, "scenario.circle_radius", "> 0",
+          circle_radius);
+  require(finite(spawn_noise) && spawn_noise >= 0, "scenario.spawn_noise", ">= 0", spawn_noise);
+  require(finite(spawn_gap) && spawn_gap >= 0, "scenario.spawn_gap", ">= 0", spawn_gap);
+  require(finite(orca_neighbor_dist) && orca_neighbor_dist >= 0, "scenario.orca_neighbor_dist",
+          ">= 0", orca_neighbor_dist);
+  require(finite(orca_time_horizon) && orca_time_horizon > 0, "scenario.orca_time_horizon",
+          "> 0", orca_time_horizon);
+  require(finite(orca_time_horizon_obst) && orca_time_horizon_obst > 0,
+          "scenario.orca_time_horizon_obst", "> 0", orca_time_horizon_obst);
+  require(finite(orca_radius_pad) && orca_radius_pad >= 0, "scenario.orca_radius_pad", ">= 0",
+          orca_radius_pad);
+  require(finite(orca_safety_space) && orca_safety_space >= 0, "scenario.orca_safety_space",
+          ">= 0", orca_safety_space);
+  require(finite(robot_radius) && robot_radius > 0, "scenario.robot_radius", "> 0",
+          robot_radius);
+  require(finite(robot_max_speed) && robot_max_speed > 0, "scenario.robot_max_speed", "> 0",
+          robot_max_speed);
+  require(finite(robot_max_accel) && robot_max_accel > 0, "scenario.robot_max_accel", "> 0",
+          robot_max_accel);
+  require(finite(unicycle_max_dv) && unicycle_max_dv > 0, "scenario.unicycle_max_dv", "> 0",
+          unicycle_max_dv);
+  require(finite(unicycle_max_dtheta) && unicycle_max_dtheta > 0,
+          "scenario.unicycle_max_dtheta", "> 0", unicycle_max_dtheta);
+  require(finite(start_half_width) && start_half_width > 0, "scenario.start_half_width", "> 0",
+          start_half_width);
+  require(finite(min_start_goal_dist) && min_start_goal_dist >= 0 &&
+              min_start_goal_dist < start_half_width * std::sqrt(2.0),
+          "scenario.min_start_goal_dist", "in [0, start_half_width * sqrt(2))",
+          min_start_goal_dist);
+  for (auto [name, v] : {std::pair{"scenario.success_reward", success_reward},
+                         {"scenario.collision_penalty", collision_penalty},
+                         {"scenario.discomfort_penalty_factor", discomfort_penalty_factor},
+                         {"scenario.progress_factor", progress_factor},
+                         {"scenario.spin_penalty", spin_penalty},
+                         {"scenario.back_penalty", back_penalty}}) {
+    require(finite(v), name, "finite", v);
+  }
+  require(finite(discomfort_dist) && discomfort_dist >= 0, "scenario.discomfort_dist", ">= 0",
+          discomfort_dist);
+}
+
+void RobotOrcaParams::validate() const {
+  require(finite(neighbor_dist) && neighbor_dist >= 0, "robot_orca.neighbor_dist", ">= 0",
+          neighbor_dist);
+  require(max_neighbors >= 0, "robot_orca.max_neighbors", ">= 0", max_neighbors);
+  require(finite(time_horizon) && time_horizon > 0, "robot_orca.time_horizon", "> 0",
+          time_horizon);
+  require(finite(time_horizon_obst) && time_horizon_obst > 0, "robot_orca.time_horizon_obst",
+          "> 0", time_horizon_obst);
+  require(finite(safety_space) && safety_space >= 0, "robot_orca.safety_space", ">= 0",
+          safety_space);
+  require(finite(pref_speed) && pref_speed >= 0, "robot_orca.pref_speed", ">= 0", pref_speed);
+}
+
+void EnvParams::validate() const {
+  scenario.validate();
+  laser.validate();
+  grid.validate();
+  require(obs_frames >= 1 && obs_frames <= 64, "obs_frames", "in [1, 64]", obs_frames);
+  require(gt_frames >= 1 && gt_frames <= 64, "gt_frames", "in [1, 64]", gt_frames);
+}
+
+CrowdEnv::CrowdEnv(const EnvParams& params)
+    : params_((params.validate(), params)), laser_(params.laser), grids_(params.grid, params.laser) {
+  const ScenarioParams& s = params_.scenario;
+  orca::AgentParams<double> defaults;
+  defaults.neighbor_dist = s.orca_neighbor_dist;
+  defaults.max_neighbors = static_cast<std::size_t>(std::max(0, s.num_humans - 1));
+  defaults.time_horizon = s.orca_time_horizon;
+  defaults.time_horizon_obst = s.orca_time_horizon_obst;
+  crowd_ = std::make_unique<orca::Simulator<double>>(s.time_step, defaults);
+  const int h = s.num_humans;
+  humans_.resize(h);
+  human_pref_speed_.resize(h);
+  human_vel_.resize(h);
+  human_goal_.resize(h);
+  detected_.resize(h);
+  last_seen_.resize(h);
+  last_seen_pos_.resize(h);
+  prev_human_.resize(h);
+  observed_vel_.resize(h);
+  detections_.reserve(h);
+  ranges_.resize(params_.laser.num_beams);
+  hit_ids_.resize(params_.laser.num_beams);
+  obs_ring_.resize(static_cast<std::size_t>(params_.obs_frames) * params_.grid.num_cells());
+  gt_ring_.resize(static_cast<std::size_t>(params_.gt_frames) * params_.grid.num_cells());
+  reset(0);
+}
+
+CrowdEnv::~CrowdEnv() = default;
+CrowdEnv::CrowdEnv(CrowdEnv&&) noexcept = default;
+CrowdEnv& CrowdEnv::operator=(CrowdEnv&&) noexcept = default;
+
+bool CrowdEnv::clear_of_others(int self, const Vec2& p, double r) const {
+  const ScenarioParams& s = params_.scenario;
+  const double rr = r + s.robot_radius + s.spawn_gap;
+  if ((p - robot_pos_).norm() < rr || (p - goal_).norm() < rr) return false;
+  for (int j = 0; j < self; ++j) {
+    const double d = r + humans_[j].radius + s.spawn_gap;
+    if ((p - humans_[j].center).norm() < d || (p - human_goal_[j]).norm() < d) return false;
+  }
+  return true;
+}
+
+void CrowdEnv::spawn_humans() {
+  const ScenarioParams& s = params_.scenario;
+  const double n = s.spawn_noise;
+  for (int restart = 0; restart < kMaxSpawnRestarts; ++restart) {
+    bool placed_all = true;
+    for (int h = 0; h < s.num_humans && placed_all; ++h) {
+      humans_[h].radius = s.human_radius_max > s.human_radius_min
+                              ? rng_.uniform(s.human_radius_min, s.human_radius_max)
+                              : s.human_radius_min;
+      human_pref_speed_[h] = s.human_speed_max > s.human_speed_min
+                                 ? rng_.uniform(s.human_speed_min, s.human_speed_max)
+                                 : s.human_speed_min;
+      bool ok = false;
+      for (int trial = 0; trial < kMaxSpawnTrials && !ok; ++trial) {
+        const double angle = rng_.uniform(0.0, 2 * kPi);
+        const double nx = rng_.uniform(-n, n), ny = rng_.uniform(-n, n);
+        const Vec2 p(s.circle_radius * std::cos(angle) + nx, s.circle_radius * std::sin(angle) + ny);
+        if (clear_of_others(h, p, humans_[h].radius)) {
+          humans_[h].center = p;
+          ok = true;
+        }
+      }
+      if (!ok) {
+        placed_all = false;
+        break;
+      }
+      const double gx = rng_.uniform(-n, n), gy = rng_.uniform(-n, n);
+      human_goal_[h] = Vec2(-humans_[h].center.x() + gx, -humans_[h].center.y() + gy);
+      human_vel_[h] = Vec2::Zero();
+    }
+    if (placed_all) return;
+  }
+  throw std::runtime_error("could not place " + std::to_string(s.num_humans) +
+                           " humans on the circle; lower scenario.num_humans or raise "
+                           "scenario.circle_radius");
+}
+
+void CrowdEnv::renew_goal(int h) {
+  const ScenarioParams& s = params_.scenario;
+  const double n = s.spawn_noise, r = humans_[h].radius;
+  Vec2 g = human_goal_[h];
+  for (int trial = 0; trial < kMaxSpawnTrials; ++trial) {
+    const double angle = rng_.uniform(0.0, 2 * kPi);
+    const double nx = rng_.uniform(-n, n), ny = rng_.uniform(-n, n);
+    g = Vec2(s.circle_radius * std::cos(angle) + nx, s.circle_radius * std::sin(angle) + ny);
+    bool ok = (g - robot_pos_).norm() >= r + s.robot_radius + s.spawn_gap &&
+              (g - goal_).norm() >= r + s.robot_radius + s.spawn_gap;
+    for (int j = 0; j < s.num_humans && ok; ++j) {
+      if (j == h) continue;
+      const double d = r + humans_[j].radius + s.spawn_gap;
+      ok = (g - humans_[j].center).norm() >= d && (g - human_goal_[j]).norm() >= d;
+    }
+    if (ok) break;
+  }
+  human_goal_[h] = g;
+}
+
+void CrowdEnv::reset(std::uint64_t seed) {
+  const ScenarioParams& s = params_.scenario;
+  rng_.reseed(seed);
+  goal_ = Vec2::Zero();
+  // Robot start: uniform in the square, at least min_start_goal_dist from the goal. The
+  // accepted area is at least ~2% of the square for any valid parameters, so this ends.
+  for (int trial = 0;; ++trial) {
+    robot_pos_ = Vec2(rng_.uniform(-s.start_half_width, s.start_half_width),
+                      rng_.uniform(-s.start_half_width, s.start_half_width));
+    if ((robot_pos_ - goal_).norm() >= s.min_start_goal_dist) break;
+    if (trial > 1000000) throw std::runtime_error("could not sample a robot start");
+  }
+  robot_vel_ = Vec2::Zero();
+  unicycle_v_ = unicycle_omega_ = 0.0;
+  // A holonomic base never needs to turn: its sensor frame stays on the world axes. A unicycle
+  // starts facing its goal.
+  robot_theta_ = s.kinematics == Kinematics::kUnicycle
+                     ? std::atan2(goal_.y() - robot_pos_.y(), goal_.x() - robot_pos_.x())
+                     : 0.0;
+  spawn_humans();
+
+  crowd_->clear_agents();
+  for (int h = 0; h < s.num_humans; ++h) {
+    orca::AgentParams<double> p;
+    p.neighbor_dist = s.orca_neighbor_dist;
+    p.max_neighbors = static_cast<std::size_t>(std::max(0, s.num_humans - 1));
+    p.time_horizon = s.orca_time_horizon;
+    p.time_horizon_obst = s.orca_time_horizon_obst;
+    p.radius = humans_[h].radius + s.orca_radius_pad + s.orca_safety_space;
+    p.max_speed = human_pref_speed_[h];
+    crowd_->add_agent(to_orca(humans_[h].center), p, OrcaVec(0.0, 0.0));
+  }
+
+  stats_ = EpisodeStats{};
+  stats_.seed = seed;
+  prev_goal_dist_ = (robot_pos_ - goal_).norm();
+  std::fill(last_seen_.begin(), last_seen_.end(), -1);
+  std::fill(observed_vel_.begin(), observed_vel_.end(), Vec2::Zero());
+  observe();
+  // Pad the stacks with the first frame.
+  const std::size_t cells = params_.grid.num_cells();
+  for (int k = 0; k < params_.obs_frames; ++k)
+    if (k != obs_head_)
+      std::memcpy(&obs_ring_[k * cells], &obs_ring_[obs_head_ * cells], cells);
+  for (int k = 0; k < params_.gt_frames; ++k)
+    if (k != gt_head_) std::memcpy(&gt_ring_[k * cells], &gt_ring_[gt_head_ * cells], cells);
+}
+
+double CrowdEnv::min_gap() const {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Circle& h : humans_)
+    best = std::min(best, (h.center - robot_pos_).norm() - h.radius - params_.scenario.robot_radius);
+  return best;
+}
+
+StepResult CrowdEnv::step(double a0, double a1) {
+  const ScenarioParams& s = params_.scenario;
+  const double dt = s.time_step;
+  if (!std::isfinite(a0) || !std::isfinite(a1)) a0 = a1 = 0.0;
+
+  // 1. Limit the robot's command.
+  double dtheta = 0.0;
+  if (s.kinematics == Kinematics::kHolonomic) {
+    Vec2 dv = Vec2(a0, a1) - robot_vel_;
+    const double max_dv = s.robot_max_accel * dt;
+    const double n = dv.norm();
+    if (n > max_dv) dv *= max_dv / n;
+    robot_vel_ += dv;
+    const double speed = robot_vel_.norm();
+    if (speed > s.robot_max_speed) robot_vel_ *= s.robot_max_speed / speed;
+  } else {
+    const double dv = std::clamp(a0, -s.unicycle_max_dv, s.unicycle_max_dv);
+    dtheta = std::clamp(a1, -s.unicycle_max_dtheta, s.unicycle_max_dtheta);
+    unicycle_v_ = std::clamp(unicycle_v_ + dv, -s.robot_max_speed, s.robot_max_speed);
+    unicycle_omega_ = dtheta / dt;
+  }
+
+  // 2. Humans: one ORCA step among themselves (they do not see the robot).
+  const int nh = s.num_humans;
+  std::vector<Vec2>& prev_human = prev_human_;
+  for (int h = 0; h < nh; ++h) {
+    prev_human[h] = humans_[h].center;
+    Vec2 pref = human_goal_[h] - humans_[h].center;
+    const double d = pref.norm();
+    if (d > 1.0) pref /= d;
+    crowd_->set_agent_pref_velocity(h, to_orca(pref));
+  }
+  if (nh > 0) crowd_->do_step();
+  for (int h = 0; h < nh; ++h) {
+    humans_[h].center = from_orca(crowd_->agent_position(h));
+    human_vel_[h] = from_orca(crowd_->agent_velocity(h));
+  }
+
+  // 3. Move the robot.
+  const Vec2 prev_robot = robot_pos_;
+  if (s.kinematics == Kinematics::kHolonomic) {
+    robot_pos_ += robot_vel_ * dt;
+  } else {
+    const double v = unicycle_v_, th = robot_theta_;
+    if (std::abs(dtheta) < 1e-9) {
+      robot_pos_ += Vec2(std::cos(th), std::sin(th)) * (v * dt);
+    } else {
+      const double w = dtheta / dt;
+      robot_pos_ += Vec2(std::sin(th + dtheta) - std::sin(th), std::cos(th) - std::cos(th + dtheta)) * (v / w);
+    }
+    robot_theta_ = wrap_angle(th + dtheta);
+    robot_vel_ = Vec2(std::cos(robot_theta_), std::sin(robot_theta_)) * v;
+  }
+  ++stats_.steps;
+  stats_.path_length += (robot_pos_ - prev_robot).norm();
+
+  // 4. Judge the new state.
+  StepResult r;
+  const double gap = min_gap();
+  bool swept = false;
+  for (int h = 0; h < nh; ++h) {
+    const double reach = humans_[h].radius + s.robot_radius;
+    if (min_distance_along(prev_robot - prev_human[h], robot_pos_ - humans_[h].center) < reach)
+      swept = true;
+  }
+  const double goal_dist = (robot_pos_ - goal_).norm();
+  r.min_dist = static_cast<float>(std::min(gap, 1e3));
+  r.swept_collision = swept;
+  double reward;
+  if (gap < 0.0) {
+    reward = s.collision_penalty;
+    r.terminated = true;
+    r.code = kInfoCollision;
+  } else if (goal_dist < s.robot_radius) {
+    reward = s.success_reward;
+    r.terminated = true;
+    r.code = kInfoSuccess;
+  } else {
+    if (gap < s.discomfort_dist) {
+      reward = s.discomfort_penalty_factor * dt * (gap - s.discomfort_dist);
+      r.code = kInfoDiscomfort;
+    } else {
+      reward = s.progress_factor * (prev_goal_dist_ - goal_dist);
+    }
+    if (s.kinematics == Kinematics::kUnicycle) {
+      reward -= s.spin_penalty * dtheta * dtheta;
+      if (unicycle_v_ < 0) reward -= s.back_penalty * std::abs(unicycle_v_);
+    }
+    if (stats_.steps >= s.max_steps) {
+      r.truncated = true;
+      r.code = kInfoTimeout;
+    }
+  }
+  if (gap >= 0.0 && gap < s.discomfort_dist) ++stats_.discomfort_steps;
+  stats_.swept_collision = stats_.swept_collision || swept;
+  prev_goal_dist_ = goal_dist;
+  r.reward = static_cast<float>(reward);
+  stats_.ret += r.reward;
+
+  // 5. Humans at their goal walk on to a new one.
+  for (int h = 0; h < nh; ++h)
+    if ((humans_[h].center - human_goal_[h]).norm() < humans_[h].radius) renew_goal(h);
+
+  // 6. Sense.
+  observe();
+  return r;
+}
+
+void CrowdEnv::observe() {
+  const ScenarioParams& s = params_.scenario;
+  const int nh = s.num_humans;
+  const std::size_t cells = params_.grid.num_cells();
+  laser_.scan(robot_pos_, robot_theta_, humans_.data(), nh, nullptr, 0, ranges_.data(),
+              hit_ids_.data());
+  obs_head_ = (obs_head_ + 1) % params_.obs_frames;
+  gt_head_ = (gt_head_ + 1) % params_.gt_frames;
+  std::uint8_t* obs = &obs_ring_[obs_head_ * cells];
+  if (params_.grid_source == GridSource::kScan) {
+    std::fill(detected_.begin(), detected_.end(), 0);
+    const double reach = std::min(params_.laser.range_max, params_.grid.fov_radius);
+    for (std::size_t k = 0; k < ranges_.size(); ++k) {
+      const int h = hit_ids_[k];
+      if (h >= 0 && ranges_[k] >= params_.laser.range_min && ranges_[k] < reach) detected_[h] = 1;
+    }
+    detections_.clear();
+    for (int h = 0; h < nh; ++h)
+      if (detected_[h]) detections_.push_back(humans_[h]);
+    grids_.observation_from_scan(robot_pos_, robot_theta_, ranges_.data(), detections_.data(),
+                                 static_cast<int>(detections_.size()), obs);
+  } else {
+    grids_.observation_analytic(robot_pos_, robot_theta_, humans_.data(), nh, obs,
+                                detected_.data());
+  }
+  grids_.ground_truth(robot_pos_, robot_theta_, humans_.data(), nh, &gt_ring_[gt_head_ * cells]);
+
+  // A simple tracker for the model-based robot: velocity from consecutive detections.
+  const int t = stats_.steps;
+  for (int h = 0; h < nh; ++h) {
+    if (!detected_[h]) continue;
+    observed_vel_[h] = (last_seen_[h] == t - 1 && t > 0)
+                           ? Vec2((humans_[h].center - last_seen_pos_[h]) / s.time_step)
+                           : Vec2::Zero();
+    last_seen_[h] = t;
+    last_seen_pos_[h] = humans_[h].center;
+  }
+}
+
+void CrowdEnv::copy_obs_stack(std::uint8_t* out) const {
+  const std::size_t cells = params_.grid.num_cells();
+  const int T = params_.obs_frames;
+  for (int k = 0; k < T; ++k)
+    std::memcpy(out + k * cells, &obs_ring_[((obs_head_ + 1 + k) % T) * cells], cells);
+}
+
+void CrowdEnv::copy_gt_stack(std::uint8_t* out) const {
+  const std::size_t cells = params_.grid.num_cells();
+  const int T = params_.gt_frames;
+  for (int k = 0; k < T; ++k)
+    std::memcpy(out + k * cells, &gt_ring_[((gt_head_ + 1 + k) % T) * cells], cells);
+}
+
+void CrowdEnv::robot_state(float* out) const {
+  out[0] = static_cast<float>(robot_pos_.x() - goal_.x());
+  out[1] = static_cast<float>(robot_pos_.y() - goal_.y());
+  out[2] = static_cast<float>(robot_vel_.x());
+  out[3] = static_cast<float>(robot_vel_.y());
+  if (params_.scenario.kinematics == Kinematics::kUnicycle) {
+    out[4] = static_cast<float>(robot_theta_);
+    out[5] = static_cast<float>(unicycle_v_);
+    out[6] = static_cast<float>(unicycle_omega_);
+  }
+}
+
+Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
+  const ScenarioParams& s = params_.scenario;
+  thread_local std::unique_ptr<orca::Simulator<double>> planner;
+  orca::AgentParams<double> p;
+  p.neighbor_dist = o.neighbor_dist;
+  p.max_neighbors = static_cast<std::size_t>(o.max_neighbors);
+  p.time_horizon = o.time_horizon;
+  p.time_horizon_obst = o.time_horizon_obst;
+  p.radius = s.robot_radius + s.orca_radius_pad + o.safety_space;
+  p.max_speed = s.robot_max_speed;
+  if (!planner) planner = std::make_unique<orca::Simulator<double>>(s.time_step, p);
+  planner->set_time_step(s.time_step);
+  planner->clear_agents();
+  planner->add_agent(to_orca(robot_pos_), p, to_orca(robot_vel_));
+  Vec2 pref = goal_ - robot_pos_;
+  const double d = pref.norm();
+  if (d > 1.0) pref /= d;
+  planner->set_agent_pref_velocity(0, to_orca(pref * o.pref_speed));
+  for (int h = 0; h < s.num_humans; ++h) {
+    if (!ground_truth && !detected_[h]) continue;
+    orca::AgentParams<double> q = p;
+    q.radius = humans_[h].radius + s.orca_radius_pad + o.safety_space;
+    q.max_speed = std::max(human_pref_speed_[h], 1e-3);
+    const Vec2 v = ground_truth ? human_vel_[h] : observed_vel_[h];
+    const std::size_t i = planner->add_agent(to_orca(humans_[h].center), q, to_orca(v));
+    planner->set_agent_pref_velocity(i, to_orca(v));
+  }
+  planner->do_step();
+  const Vec2 v = from_orca(planner->agent_velocity(0));
+  if (s.kinematics == Kinematics::kHolonomic) return v;
+  // Unicycle: turn towards the ORCA velocity and match its forward component.
+  const double speed = v.norm();
+  if (speed < 1e-9) return Vec2(-unicycle_v_, 0.0);
+  const double dtheta = wrap_angle(std::atan2(v.y(), v.x()) - robot_theta_);
+  const double forward = speed * std::max(0.0, std::cos(dtheta));
+  return Vec2(forward - unicycle_v_, dtheta);
+}
+
+}  // namespace pas

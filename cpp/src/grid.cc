@@ -1,0 +1,191 @@
+#include "pas/grid.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <sstream>
+#include <stdexcept>
+
+namespace pas {
+namespace {
+
+constexpr double kTwoPi = 6.283185307179586;
+
+void require(bool ok, const char* name, const char* rule, double value) {
+  if (!ok) {
+    std::ostringstream msg;
+    msg << name << " must be " << rule << ", got " << value;
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+// True when the segment from the origin to q passes strictly within r of c.
+inline bool segment_hits_disk(double qx, double qy, double cx, double cy, double r2) {
+  const double qq = qx * qx + qy * qy;
+  double t = qq > 0.0 ? (cx * qx + cy * qy) / qq : 0.0;
+  t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+  const double dx = cx - t * qx, dy = cy - t * qy;
+  return dx * dx + dy * dy < r2;
+}
+
+}  // namespace
+
+void GridParams::validate() const {
+  require(size >= 8 && size <= 1024, "grid.size", "in [8, 1024]", size);
+  require(std::isfinite(resolution) && resolution > 0.0, "grid.resolution", "> 0", resolution);
+  require(std::isfinite(fov_radius) && fov_radius >= 0.0, "grid.fov_radius", ">= 0",
+          fov_radius);
+}
+
+GridBuilder::GridBuilder(const GridParams& grid, const LaserParams& laser)
+    : grid_(grid), laser_(laser) {
+  grid_.validate();
+  laser_.validate();
+  const int n = grid_.size;
+  const double half = 0.5 * n * grid_.resolution;
+  for (int i = 0; i < n; ++i) {
+    const double y = -half + grid_.resolution * (i + 0.5);
+    for (int j = 0; j < n; ++j) {
+      const double x = -half + grid_.resolution * (j + 0.5);
+      const double d = std::sqrt(x * x + y * y);
+      if (d < grid_.fov_radius) fov_cells_.push_back({i * n + j, x, y, d});
+    }
+  }
+  beam_of_cell_.resize(fov_cells_.size());
+}
+
+Vec2 GridBuilder::to_grid_frame(const Vec2& center, double heading, const Vec2& p) const {
+  const Vec2 d = p - center;
+  if (!grid_.heading_aligned) return d;
+  const double c = std::cos(heading), s = std::sin(heading);
+  return {c * d.x() + s * d.y(), -s * d.x() + c * d.y()};
+}
+
+void GridBuilder::update_beams(double heading) const {
+  // The sensor x axis relative to the grid frame.
+  const double rel = grid_.heading_aligned ? 0.0 : heading;
+  if (cache_valid_ && rel == cached_heading_) return;
+  const int nb = laser_.num_beams;
+  const double a0 = laser_.angle_min(), inc = laser_.angle_increment();
+  const bool full = laser_.fov >= kTwoPi - 1e-12;
+  for (std::size_t c = 0; c < fov_cells_.size(); ++c) {
+    double bearing = std::atan2(fov_cells_[c].y, fov_cells_[c].x) - rel;
+    // Bring the bearing into [a0, a0 + 2*pi).
+    bearing = a0 + std::fmod(std::fmod(bearing - a0, kTwoPi) + kTwoPi, kTwoPi);
+    long k = static_cast<long>(std::floor((bearing - a0) / inc + 0.5));
+    if (full) {
+      k %= nb;
+    } else if (k < 0 || k >= nb) {
+      // Beyond the edge beams by more than half a sector; the far side of the circle may wrap.
+      const double back = bearing - kTwoPi;
+      const long kb = static_cast<long>(std::floor((back - a0) / inc + 0.5));
+      k = (kb >= 0 && kb < nb) ? kb : -1;
+    }
+    beam_of_cell_[c] = static_cast<std::int32_t>(k);
+  }
+  cached_heading_ = rel;
+  cache_valid_ = true;
+}
+
+void GridBuilder::paint_disk(const Vec2& center, double heading, const Circle& disk,
+                             std::uint8_t code, std::uint8_t* out) const {
+  if (!(disk.radius > 0.0) || !disk.center.allFinite()) return;
+  const Vec2 c = to_grid_frame(center, heading, disk.center);
+  const int n = grid_.size;
+  const double res = grid_.resolution, half = 0.5 * n * res, r2 = disk.radius * disk.radius;
+  // Cell index range covering the disk, clipped to the window.
+  const auto lo = [&](double v) {
+    return std::max(0, static_cast<int>(std::floor((v - disk.radius + half) / res - 0.5)));
+  };
+  const auto hi = [&](double v) {
+    return std::min(n - 1, static_cast<int>(std::ceil((v + disk.radius + half) / res - 0.5)));
+  };
+  if (!std::isfinite(c.x()) || !std::isfinite(c.y())) return;
+  if (c.x() + disk.radius < -half || c.x() - disk.radius > half) return;
+  if (c.y() + disk.radius < -half || c.y() - disk.radius > half) return;
+  const int j0 = lo(c.x()), j1 = hi(c.x()), i0 = lo(c.y()), i1 = hi(c.y());
+  for (int i = i0; i <= i1; ++i) {
+    const double dy = -half + res * (i + 0.5) - c.y();
+    for (int j = j0; j <= j1; ++j) {
+      const double dx = -half + res * (j + 0.5) - c.x();
+      if (dx * dx + dy * dy < r2) out[i * n + j] = code;
+    }
+  }
+}
+
+void GridBuilder::ground_truth(const Vec2& center, double heading, const Circle* disks,
+                               int num_disks, std::uint8_t* out) const {
+  std::memset(out, kFree, grid_.num_cells());
+  for (int h = 0; h < num_disks; ++h) paint_disk(center, heading, disks[h], kOccupied, out);
+}
+
+void GridBuilder::observation_from_scan(const Vec2& center, double heading, const float* ranges,
+                                        const Circle* detections, int num_detections,
+                                        std::uint8_t* out) const {
+  std::memset(out, kUnknown, grid_.num_cells());
+  update_beams(heading);
+  const float rmin = static_cast<float>(laser_.range_min);
+  const float rmax = static_cast<float>(laser_.range_max);
+  for (std::size_t c = 0; c < fov_cells_.size(); ++c) {
+    const std::int32_t b = beam_of_cell_[c];
+    if (b < 0) continue;
+    const float r = ranges[b];
+    const double d = fov_cells_[c].dist;
+    bool seen;
+    if (std::isnan(r)) {
+      seen = false;                    // unknown is never free
+    } else if (std::isinf(r)) {
+      seen = r > 0 && d <= rmax;       // +inf: nothing up to range_max; -inf: too close
+    } else if (r < rmin || r > rmax) {
+      seen = false;                    // outside the valid interval: discarded
+    } else {
+      seen = d < r;
+    }
+    if (seen) out[fov_cells_[c].index] = kFree;
+  }
+  for (int h = 0; h < num_detections; ++h)
+    paint_disk(center, heading, detections[h], kOccupied, out);
+}
+
+void GridBuilder::observation_analytic(const Vec2& center, double heading, const Circle* disks,
+                                       int num_disks, std::uint8_t* out,
+                                       std::uint8_t* detected) const {
+  std::memset(out, kUnknown, grid_.num_cells());
+  update_beams(heading);
+  thread_local std::vector<double> cx, cy, r2;
+  cx.resize(num_disks);
+  cy.resize(num_disks);
+  r2.resize(num_disks);
+  for (int h = 0; h < num_disks; ++h) {
+    const Vec2 c = to_grid_frame(center, heading, disks[h].center);
+    cx[h] = c.x();
+    cy[h] = c.y();
+    r2[h] = disks[h].radius > 0.0 ? disks[h].radius * disks[h].radius : 0.0;
+  }
+  thread_local std::vector<std::uint8_t> seen_by;
+  seen_by.assign(num_disks, 0);
+  for (std::size_t c = 0; c < fov_cells_.size(); ++c) {
+    if (beam_of_cell_[c] < 0) continue;  // outside the angular field of view
+    const double qx = fov_cells_[c].x, qy = fov_cells_[c].y;
+    int blockers = 0, last = -1;
+    for (int h = 0; h < num_disks; ++h) {
+      if (segment_hits_disk(qx, qy, cx[h], cy[h], r2[h])) {
+        ++blockers;
+        last = h;
+      }
+    }
+    if (blockers == 0) {
+      out[fov_cells_[c].index] = kFree;
+    } else if (blockers == 1) {
+      // The only disk on the way: if the cell lies inside it, that person is seen here.
+      const double dx = qx - cx[last], dy = qy - cy[last];
+      if (dx * dx + dy * dy < r2[last]) seen_by[last] = 1;
+    }
+  }
+  for (int h = 0; h < num_disks; ++h) {
+    if (detected) detected[h] = seen_by[h];
+    if (seen_by[h]) paint_disk(center, heading, disks[h], kOccupied, out);
+  }
+}
+
+}  // namespace pas
