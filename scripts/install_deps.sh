@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Installs every system and Python dependency on a fresh Debian bookworm machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SUDO=""
+if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
+APT_PACKAGES=(
+  build-essential libeigen3-dev libgtest-dev ffmpeg default-jre-headless
+  ros-core-dev libroscpp-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
+  libtf2-ros-dev python3-roslaunch python3-rosmaster rosbash
+)
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  $SUDO apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+python3 -m pip install -q -r requirements.txt
