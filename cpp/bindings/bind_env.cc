@@ -28,11 +28,12 @@ class DictReader {
   void get(const char* key, T& out) {
     seen_.insert(key);
     if (!d_.contains(key)) return;
+    py::object value = d_[key];
     try {
-      out = d_[key].cast<T>();
+      out = value.cast<T>();
     } catch (const py::cast_error&) {
       throw py::type_error(prefix_ + key + " has the wrong type: " +
-                           std::string(py::str(d_[key].get_type().attr("__name__"))));
+                           std::string(py::str(py::type::handle_of(value).attr("__name__"))));
     }
   }
   py::dict sub(const char* key) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -83,6 +84,20 @@ void GridBuilder::update_beams(double heading) const {
     }
     beam_of_cell_[c] = static_cast<std::int32_t>(k);
   }
+  // Cells grouped by beam (counting sort) and the all-seen template.
+  beam_start_.assign(nb + 1, 0);
+  for (std::size_t c = 0; c < fov_cells_.size(); ++c)
+    if (beam_of_cell_[c] >= 0) ++beam_start_[beam_of_cell_[c] + 1];
+  for (int k = 0; k < nb; ++k) beam_start_[k + 1] += beam_start_[k];
+  cells_by_beam_.resize(beam_start_[nb]);
+  std::vector<std::int32_t> fill(beam_start_.begin(), beam_start_.end() - 1);
+  free_template_.assign(grid_.num_cells(), kUnknown);
+  for (std::size_t c = 0; c < fov_cells_.size(); ++c) {
+    const std::int32_t b = beam_of_cell_[c];
+    if (b < 0) continue;
+    cells_by_beam_[fill[b]++] = {fov_cells_[c].index, static_cast<float>(fov_cells_[c].dist)};
+    free_template_[fov_cells_[c].index] = kFree;
+  }
   cached_heading_ = rel;
   cache_valid_ = true;
 }
@@ -122,26 +137,30 @@ void GridBuilder::ground_truth(const Vec2& center, double heading, const Circle*
 void GridBuilder::observation_from_scan(const Vec2& center, double heading, const float* ranges,
                                         const Circle* detections, int num_detections,
                                         std::uint8_t* out) const {
-  std::memset(out, kUnknown, grid_.num_cells());
   update_beams(heading);
+  // Start from "everything in the field of view is free", then take back, beam by beam, the
+  // cells a beam did not see. Only beams that stop short of fov_radius cost anything.
+  std::memcpy(out, free_template_.data(), free_template_.size());
+  const int nb = laser_.num_beams;
   const float rmin = static_cast<float>(laser_.range_min);
   const float rmax = static_cast<float>(laser_.range_max);
-  for (std::size_t c = 0; c < fov_cells_.size(); ++c) {
-    const std::int32_t b = beam_of_cell_[c];
-    if (b < 0) continue;
-    const float r = ranges[b];
-    const double d = fov_cells_[c].dist;
-    bool seen;
-    if (std::isnan(r)) {
-      seen = false;                    // unknown is never free
-    } else if (std::isinf(r)) {
-      seen = r > 0 && d <= rmax;       // +inf: nothing up to range_max; -inf: too close
-    } else if (r < rmin || r > rmax) {
-      seen = false;                    // outside the valid interval: discarded
-    } else {
-      seen = d < r;
+  const float horizon = static_cast<float>(grid_.fov_radius);
+  const std::int32_t* start = beam_start_.data();
+  const CellRef* cells = cells_by_beam_.data();
+  for (int k = 0; k < nb; ++k) {
+    const float r = ranges[k];
+    // REP-117: a valid reading sees up to r; +inf sees up to range_max inclusive; NaN, -inf and
+    // readings outside [range_min, range_max] see nothing.
+    float reach;
+    if (r >= rmin && r <= rmax) reach = r;
+    else if (r == std::numeric_limits<float>::infinity()) reach = rmax >= horizon ? horizon : -1.0f;
+    else reach = -1.0f;
+    if (reach >= horizon) continue;
+    const bool up_to_range_max = r == std::numeric_limits<float>::infinity();
+    for (std::int32_t c = start[k]; c < start[k + 1]; ++c) {
+      const bool seen = up_to_range_max ? cells[c].dist <= rmax : cells[c].dist < reach;
+      if (!seen) out[cells[c].index] = kUnknown;
     }
-    if (seen) out[fov_cells_[c].index] = kFree;
   }
   for (int h = 0; h < num_detections; ++h)
     paint_disk(center, heading, detections[h], kOccupied, out);

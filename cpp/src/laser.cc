@@ -60,10 +60,11 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
                  const Segment* segments, int num_segments, float* ranges,
                  std::int16_t* hit_ids) const {
   const int n = params_.num_beams;
-  const double inf = std::numeric_limits<double>::infinity();
-  // Work in double; store float at the end.
-  thread_local std::vector<double> best;
-  best.assign(n, inf);
+  // Ranges are compared in double and stored as float; returns beyond range_max are never
+  // stored, so untouched beams keep +inf.
+  const float inf = std::numeric_limits<float>::infinity();
+  const double rmax = params_.range_max;
+  std::fill(ranges, ranges + n, inf);
   if (hit_ids) std::fill(hit_ids, hit_ids + n, std::int16_t{-1});
 
   const double ch = std::cos(heading), sh = std::sin(heading);
@@ -80,7 +81,7 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
     if (r <= 0.0) continue;
     if (d2 <= r * r) {
       // Sensor inside the disk: every beam is blocked at once.
-      std::fill(best.begin(), best.end(), 0.0);
+      std::fill(ranges, ranges + n, 0.0f);
       if (hit_ids) std::fill(hit_ids, hit_ids + n, static_cast<std::int16_t>(i));
       break;
     }
@@ -107,8 +108,8 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
       const double disc = r * r - perp * perp;
       if (disc < 0.0) continue;
       const double t = proj - std::sqrt(disc);
-      if (t < best[k]) {
-        best[k] = t;
+      if (t <= rmax && t < ranges[k]) {
+        ranges[k] = static_cast<float>(t);
         if (hit_ids) hit_ids[k] = static_cast<std::int16_t>(i);
       }
     }
@@ -126,16 +127,11 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
       if (std::abs(den) < 1e-15) continue;  // parallel: a grazing beam sees no thickness
       const double t = (ax * ey - ay * ex) / den;
       const double sp = (ax * uy - ay * ux) / den;
-      if (t >= 0.0 && sp >= 0.0 && sp <= 1.0 && t < best[k]) {
-        best[k] = t;
+      if (t >= 0.0 && sp >= 0.0 && sp <= 1.0 && t <= rmax && t < ranges[k]) {
+        ranges[k] = static_cast<float>(t);
         if (hit_ids) hit_ids[k] = -1;
       }
     }
-  }
-
-  for (int k = 0; k < n; ++k) {
-    ranges[k] = best[k] > params_.range_max ? std::numeric_limits<float>::infinity()
-                                            : static_cast<float>(best[k]);
   }
 }
 

@@ -76,6 +76,15 @@ class GridBuilder {
   LaserParams laser_;
   std::vector<FovCell> fov_cells_;
   mutable std::vector<std::int32_t> beam_of_cell_;  // per fov cell, -1 outside the field of view
+  struct CellRef {
+    std::int32_t index;
+    float dist;
+  };
+  // For the last heading: fov cells grouped by beam (CSR) and the grid with every fov cell
+  // inside the angular field of view free.
+  mutable std::vector<std::int32_t> beam_start_;
+  mutable std::vector<CellRef> cells_by_beam_;
+  mutable std::vector<std::uint8_t> free_template_;
   mutable double cached_heading_;
   mutable bool cache_valid_ = false;
 };
