@@ -32,6 +32,7 @@ add_library(pas_core STATIC
   cpp/src/grid.cc
   cpp/src/crowd.cc
   cpp/src/batch_env.cc
+  cpp/src/bench.cc
 )
 target_include_directories(pas_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>)
@@ -52,8 +53,11 @@ if(PAS_BUILD_PYTHON)
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION pas)
   else()
-    # A plain CMake build drops the module next to the sources so that PYTHONPATH=python works.
-    set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/python/pas)
+    # A plain CMake build drops the module next to the sources so that PYTHONPATH=python works;
+    # PAS_PYTHON_OUTPUT_DIR moves it (scripts/sanitize.sh builds an ASan module into its own tree).
+    set(PAS_PYTHON_OUTPUT_DIR ${CMAKE_CURRENT_SOURCE_DIR}/python/pas CACHE PATH
+        "Folder the non-SKBUILD build writes the _core module into")
+    set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PAS_PYTHON_OUTPUT_DIR})
   endif()
 endif()
 

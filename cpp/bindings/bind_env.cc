@@ -10,6 +10,7 @@
 #include <string>
 
 #include "pas/batch_env.h"
+#include "pas/bench.h"
 #include "pas/crowd.h"
 #include "pas/grid.h"
 #include "pas/laser.h"
@@ -244,6 +245,19 @@ void init_env(py::module_& m) {
   m.attr("INFO_COLLISION") = static_cast<int>(kInfoCollision);
   m.attr("INFO_TIMEOUT") = static_cast<int>(kInfoTimeout);
   m.attr("INFO_DISCOMFORT") = static_cast<int>(kInfoDiscomfort);
+
+  // Timing kernels for pas.bench (GIL released; microseconds per unit of work).
+  py::module_ b = m.def_submodule("bench", "timing kernels of python -m pas.bench");
+  b.def("orca_circle_us_per_agent_step", &bench::orca_circle_us_per_agent_step,
+        py::arg("num_agents"), py::arg("steps"), py::call_guard<py::gil_scoped_release>());
+  b.def("orca_paper_us_per_step", &bench::orca_paper_us_per_step, py::arg("steps"),
+        py::arg("seed") = 0, py::call_guard<py::gil_scoped_release>());
+  b.def("laser_scan_us", &bench::laser_scan_us, py::arg("iterations"), py::arg("seed") = 0,
+        py::call_guard<py::gil_scoped_release>());
+  b.def("observation_grid_us", &bench::observation_grid_us, py::arg("iterations"),
+        py::arg("seed") = 0, py::call_guard<py::gil_scoped_release>());
+  b.def("ground_truth_grid_us", &bench::ground_truth_grid_us, py::arg("iterations"),
+        py::arg("seed") = 0, py::call_guard<py::gil_scoped_release>());
 
   m.def("validate_env_params", [](const py::dict& d) { env_from(d); },
         "Checks an env parameter dict; raises ValueError/TypeError naming the bad key.");

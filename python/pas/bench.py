@@ -5,17 +5,20 @@ Figures (medians over repeats, one thread unless named):
                            the 4-frame stack, random actions (core call only, no Python per env)
   env_steps_per_s_2threads the same with two worker threads
   env_steps_per_s_analytic the same with the exact analytic-shadow observation grid
-  orca_agent_steps_per_s   1000-agent ORCA crowd (float32), agent-steps per second
+  orca_agent_steps_per_s   1000-agent ORCA crowd (float32; RVO2's Circle example scaled to 1000
+                           agents), agent-steps per second; orca_agent_step_us its inverse
   orca_6_agent_step_us     one ORCA step of the paper's 6 humans (float32)
-  laser_scans_per_s        1440-beam scans against 6 humans, through the binding
-  observation_grid_us      O_t from a scan + detections, through the binding
-  ground_truth_grid_us     G_t, through the binding
+  python_orca_6_agent_step_us  the same through pas.orca from Python (what a Python-RVO2 user pays)
+  laser_scans_per_s        1440-beam scans against 6 humans (C++ loop)
+  observation_grid_us      O_t from a scan + detections (C++ loop)
+  ground_truth_grid_us     G_t (C++ loop)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -53,31 +56,6 @@ def bench_env(steps: int, repeats: int, threads: int = 1, source: str = "scan",
     return _median_rate(run, steps * num_envs, repeats)
 
 
-def _orca_crowd(n: int, seed: int = 0):
-    rng = np.random.default_rng(seed)
-    side = np.sqrt(n / 0.3)  # about 0.3 agents per square metre
-    sim = orca.Simulator(0.25, 10.0, 10, 5.0, 5.0, 0.3, 1.0)
-    pos = rng.uniform(-side / 2, side / 2, (n, 2))
-    for p in pos:
-        sim.add_agent(tuple(p))
-    goals = -pos
-    return sim, goals
-
-
-def bench_orca(n: int, steps: int, repeats: int) -> float:
-    sim, goals = _orca_crowd(n)
-
-    def run():
-        for _ in range(steps):
-            g = goals - sim.positions()
-            d = np.linalg.norm(g, axis=1, keepdims=True)
-            sim.set_pref_velocities(np.where(d > 1, g / np.maximum(d, 1e-9), g).astype(np.float32))
-            sim.do_step()
-
-    run()
-    return _median_rate(run, steps * n, repeats)
-
-
 def bench_calls(fn, calls: int, repeats: int) -> float:
     def run():
         for _ in range(calls):
@@ -87,39 +65,46 @@ def bench_calls(fn, calls: int, repeats: int) -> float:
     return 1e6 / _median_rate(run, calls, repeats)  # microseconds per call
 
 
+def _median(fn, repeats: int) -> float:
+    fn()  # warm-up
+    return statistics.median(fn() for _ in range(repeats))
+
+
 def run_all(quick: bool = False, repeats: int = 5) -> dict:
     s = 0.2 if quick else 1.0
-    rng = np.random.default_rng(1)
-    laser_params = {"num_beams": 1440}
-    grid_params = {}
-    laser = _core.Laser(laser_params)
-    grids = _core.GridBuilder(grid_params, laser_params)
-    center = np.zeros(2)
-    disks = np.column_stack([rng.uniform(-3.5, 3.5, (6, 2)), rng.uniform(0.3, 0.4, 6)])
-    disks = disks[np.linalg.norm(disks[:, :2], axis=1) > 0.8]
-    ranges, hits = laser.scan(center, 0.0, disks)
-    detected = disks[[i for i in range(len(disks)) if np.any((hits == i) & (ranges < 3))]]
-
+    k = _core.bench
+    n_calls = max(200, int(20000 * s))
     out = {
         "env_steps_per_s": bench_env(int(400 * s), repeats),
         "env_steps_per_s_2threads": bench_env(int(400 * s), repeats, threads=2),
-        "env_steps_per_s_analytic": bench_env(int(200 * s), repeats, source="analytic"),
-        "orca_agent_steps_per_s": bench_orca(1000, int(40 * s) or 5, repeats),
-        "orca_6_agent_step_us": 1e6 / bench_orca(6, int(4000 * s), repeats) * 6,
-        "laser_scans_per_s": 1e6 / bench_calls(lambda: laser.scan(center, 0.0, disks),
-                                               int(4000 * s), repeats),
-        "observation_grid_us": bench_calls(
-            lambda: grids.observation_from_scan(center, 0.0, ranges, detected), int(4000 * s),
-            repeats),
-        "ground_truth_grid_us": bench_calls(lambda: grids.ground_truth(center, 0.0, disks),
-                                            int(4000 * s), repeats),
+        "env_steps_per_s_analytic": bench_env(int(100 * s), repeats, source="analytic"),
+        "orca_agent_step_us": _median(
+            lambda: k.orca_circle_us_per_agent_step(1000, max(5, int(50 * s))), repeats),
+        "orca_6_agent_step_us": _median(lambda: k.orca_paper_us_per_step(n_calls), repeats),
+        "laser_scan_us": _median(lambda: k.laser_scan_us(n_calls), repeats),
+        "observation_grid_us": _median(lambda: k.observation_grid_us(n_calls), repeats),
+        "ground_truth_grid_us": _median(lambda: k.ground_truth_grid_us(n_calls), repeats),
     }
+    sim, goals = _python_orca(6)
+    out["python_orca_6_agent_step_us"] = bench_calls(sim.do_step, int(5000 * s), repeats)
     out["env_step_us"] = 1e6 / out["env_steps_per_s"]
-    out["orca_agent_step_us"] = 1e6 / out["orca_agent_steps_per_s"]
+    out["orca_agent_steps_per_s"] = 1e6 / out["orca_agent_step_us"]
+    out["laser_scans_per_s"] = 1e6 / out["laser_scan_us"]
     out["machine"] = {"python": platform.python_version(), "processor": platform.processor(),
-                      "system": platform.platform()}
+                      "system": platform.platform(), "cpus": os.cpu_count(),
+                      "load_average_1min": os.getloadavg()[0]}
     out["repeats"] = repeats
     return out
+
+
+def _python_orca(n: int):
+    """The paper's 6-human crowd through pas.orca, as a Python-RVO2 user would drive it."""
+    sim = orca.Simulator(0.25, 10.0, 5, 5.0, 5.0, 0.46, 1.0)
+    angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    for a in angles:
+        sim.add_agent((4 * np.cos(a), 4 * np.sin(a)))
+        sim.set_agent_pref_velocity(sim.num_agents - 1, (-np.cos(a), -np.sin(a)))
+    return sim, None
 
 
 TARGETS = {
