@@ -1,0 +1,21 @@
+"""`python -m pas.bench` runs end to end and reports the figures the issue asks for."""
+
+import json
+import subprocess
+import sys
+
+
+def test_bench_json_smoke():
+    out = subprocess.run([sys.executable, "-m", "pas.bench", "--quick", "--repeats", "1", "--json"],
+                         capture_output=True, text=True, check=True, timeout=300)
+    res = json.loads(out.stdout)
+    for key in ("env_steps_per_s", "orca_agent_steps_per_s", "laser_scans_per_s",
+                "observation_grid_us"):
+        assert res[key] > 0
+
+
+def test_bench_rejects_bad_arguments():
+    out = subprocess.run([sys.executable, "-m", "pas.bench", "--repeats", "0"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    assert "--repeats" in out.stderr
