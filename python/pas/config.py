@@ -201,7 +201,14 @@ class PPOConfig:
                          "1/180 matches upstream's mean-then-divide-by-batch", lo=0)
     kl_coef: float = _f(0.00025, "weight of the PaS encoder's KL term", lo=0)
     est_coef: float = _f(0.0, "weight of the estimation loss ||G_t - decode(z_O)||^2", lo=0)
-    gt_vae: str = _f("", "GT-VAE checkpoint file (required by the vae encoder)")
+    encoder_epochs: int = _f(0, "PPO epochs per update that re-run the grid encoder, so the RL "
+                             "and auxiliary losses train it; the other epochs reuse the latents "
+                             "drawn while acting (encoder untouched, ~4x cheaper on CPU); "
+                             "0 = every epoch (paper)", lo=0)
+    gt_vae: str = _f("", "GT-VAE checkpoint file (required by the vae encoder); relative paths "
+                     "are looked up beside the run's config.yaml first, then from the cwd")
+    anneal_lr: bool = _f(False, "decay the learning rate linearly to 0 over total_steps "
+                         "(upstream: constant)")
 
 
 @dataclass
@@ -242,6 +249,8 @@ class TrainConfig:
     log_interval: int = _f(10, "updates between log lines", lo=1)
     val_interval: int = _f(400, "updates between validations and checkpoints", lo=1)
     checkpoint_interval: int = _f(100, "updates between resumable checkpoints", lo=1)
+    max_nonfinite: int = _f(10, "abort after this many optimiser steps in a row with a "
+                            "non-finite loss or gradient (each one is skipped)", lo=1)
 
 
 @dataclass
@@ -469,6 +478,13 @@ def config_hash(cfg: Config) -> str:
     return hashlib.sha256(blob).hexdigest()
 
 
+def default_file_mode() -> int:
+    """0o666 minus the process umask: the mode ``open()`` would give a new file."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Writes `data` to `path` so that readers see the old file or the whole new one."""
     path = Path(path)
@@ -478,6 +494,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; results are for everyone
         os.replace(tmp, path)
     except BaseException:
         try:
