@@ -187,3 +187,25 @@ def test_orca_robot_beats_standing_still():
             break
     assert finished.all()
     assert success.sum() >= 15
+
+
+def test_next_step_autoreset_keeps_the_final_state():
+    from gymnasium.vector import AutoresetMode
+
+    same = CrowdVectorEnv(1, seed_base=1000)
+    nxt = CrowdVectorEnv(1, seed_base=1000, autoreset_mode=AutoresetMode.NEXT_STEP)
+    a = np.zeros((1, 2), np.float32)
+    for _ in range(300):
+        s_obs, _, s_te, s_tr, s_info = same.step(a)
+        n_obs, n_r, n_te, n_tr, n_info = nxt.step(a)
+        if s_te[0] or s_tr[0]:
+            break
+    assert n_te[0] == s_te[0] and n_tr[0] == s_tr[0]
+    assert "final_obs" not in n_info
+    assert np.array_equal(n_obs["grid"], s_info["final_obs"]["grid"])
+    assert nxt.env_state(0)["seed"] == 1000 and nxt.env_state(0)["step"] == 200
+    # The next step starts seed 1001 and ignores its action.
+    n_obs, n_r, n_te, n_tr, _ = nxt.step(np.ones((1, 2), np.float32))
+    assert nxt.env_state(0)["seed"] == 1001 and nxt.env_state(0)["step"] == 0
+    assert n_r[0] == 0 and not n_te[0] and not n_tr[0]
+    assert np.array_equal(n_obs["grid"], s_obs["grid"])

@@ -406,6 +406,11 @@ void init_env(py::module_& m) {
           },
           py::arg("arrays"), py::arg("grid_dtype") = "uint8",
           "Registers the output arrays (kept alive by the env); writes the current observations.")
+      .def_property(
+          "autoreset", [](const PyBatchEnv& w) { return w.env->autoreset(); },
+          [](PyBatchEnv& w, bool on) { w.env->set_autoreset(on); },
+          "True: reset in the step that ends an episode (same-step); False: keep the final "
+          "state and reset on the next step (next-step).")
       .def("reset", [](PyBatchEnv& w, std::uint64_t seed_base) {
              py::gil_scoped_release release;
              w.env->reset(seed_base);

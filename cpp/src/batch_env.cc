@@ -33,6 +33,7 @@ BatchEnv::BatchEnv(int num_envs, const EnvParams& params, std::uint64_t seed_bas
   envs_.reserve(num_envs);
   for (int i = 0; i < num_envs; ++i) envs_.emplace_back(params_);
   next_seed_.resize(num_envs);
+  pending_reset_.assign(num_envs, 0);
   seed_stride_ = static_cast<std::uint64_t>(num_envs);
   num_threads_ = std::min(num_threads_, num_envs);
   for (int w = 1; w < num_threads_; ++w) workers_.emplace_back([this, w] { worker_loop(w); });
@@ -139,6 +140,7 @@ void BatchEnv::reset(std::uint64_t seed_base) {
   parallel_for([&](int b, int e) {
     for (int i = b; i < e; ++i) {
       envs_[i].reset(seed_base + static_cast<std::uint64_t>(i));
+      pending_reset_[i] = 0;
       next_seed_[i] = seed_base + static_cast<std::uint64_t>(i) + seed_stride_;
       if (has_buffers_) write_obs(i, buf_.obs, buf_.gt, buf_.state);
     }
@@ -151,6 +153,7 @@ void BatchEnv::reset_env(int i, std::uint64_t seed) {
     throw std::out_of_range("env index must be in [0, " + std::to_string(num_envs()) + "), got " +
                             std::to_string(i));
   envs_[i].reset(seed);
+  pending_reset_[i] = 0;
   next_seed_[i] = seed + seed_stride_;
   if (has_buffers_) write_obs(i, buf_.obs, buf_.gt, buf_.state);
 }
@@ -160,6 +163,18 @@ void BatchEnv::step(const float* actions) {
   parallel_for([&](int b, int e) {
     for (int i = b; i < e; ++i) {
       CrowdEnv& env = envs_[i];
+      if (pending_reset_[i]) {
+        env.reset(next_seed_[i]);
+        next_seed_[i] += seed_stride_;
+        pending_reset_[i] = 0;
+        buf_.reward[i] = 0.0f;
+        buf_.terminated[i] = buf_.truncated[i] = 0;
+        buf_.info[i] = kInfoNothing;
+        buf_.min_dist[i] = 0.0f;
+        if (buf_.swept) buf_.swept[i] = 0;
+        write_obs(i, buf_.obs, buf_.gt, buf_.state);
+        continue;
+      }
       const StepResult r = env.step(actions[2 * i], actions[2 * i + 1]);
       buf_.reward[i] = r.reward;
       buf_.terminated[i] = r.terminated;
@@ -178,8 +193,12 @@ void BatchEnv::step(const float* actions) {
         if (buf_.episode_swept_collision) buf_.episode_swept_collision[i] = s.swept_collision;
         if (buf_.final_obs || buf_.final_gt || buf_.final_state)
           write_obs(i, buf_.final_obs, buf_.final_gt, buf_.final_state);
-        env.reset(next_seed_[i]);
-        next_seed_[i] += seed_stride_;
+        if (autoreset_) {
+          env.reset(next_seed_[i]);
+          next_seed_[i] += seed_stride_;
+        } else {
+          pending_reset_[i] = 1;
+        }
       }
       write_obs(i, buf_.obs, buf_.gt, buf_.state);
     }

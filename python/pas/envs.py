@@ -141,12 +141,17 @@ class CrowdVectorEnv(VectorEnv):
 
     copy: return copies of the observation buffers (true) or the buffers themselves, which the
     next step overwrites (false; what the trainer uses).
+    autoreset_mode: SAME_STEP (default: the step that ends an episode returns the next episode's
+    first observation, the final one in ``info["final_obs"]``) or NEXT_STEP (that step returns
+    the final observation and ``env_state`` shows the final state; the next step resets the env,
+    ignoring its action, with reward 0).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, config: EnvConfig | dict | None = None,
-                 seed_base: int = 2000, num_threads: int | None = None, copy: bool = True):
+                 seed_base: int = 2000, num_threads: int | None = None, copy: bool = True,
+                 autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP):
         self.config = _resolve(config)
         threads = self.config.num_threads if num_threads is None else num_threads
         self.core = _core.BatchEnv(int(num_envs), _params_of(self.config), int(seed_base),
@@ -154,6 +159,11 @@ class CrowdVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.buffers = make_buffers(self.num_envs, self.config)
         self.core.set_buffers(self.buffers, self.config.grid_dtype)
+        mode = AutoresetMode(autoreset_mode)
+        if mode not in (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP):
+            raise ValueError(f"autoreset_mode must be SAME_STEP or NEXT_STEP, got {mode}")
+        self.core.autoreset = mode == AutoresetMode.SAME_STEP
+        self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.single_observation_space, self.single_action_space = _spaces(self.config)
         self.observation_space = gymnasium.vector.utils.batch_space(
             self.single_observation_space, self.num_envs)
@@ -188,8 +198,9 @@ class CrowdVectorEnv(VectorEnv):
                                 "swept": b["swept"].astype(bool)}
         done = term | trunc
         if done.any():
-            info["final_obs"] = self._obs("final_")
-            info["_final_obs"] = done
+            if self.core.autoreset:
+                info["final_obs"] = self._obs("final_")
+                info["_final_obs"] = done
             info["episode"] = {
                 "r": b["episode_return"].copy(), "l": b["episode_length"].copy(),
                 "seed": b["episode_seed"].copy(), "path_length": b["episode_path_length"].copy(),

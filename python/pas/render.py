@@ -70,7 +70,6 @@ class EpisodeRecord:
     gt: list = field(default_factory=list)         # (G, G) uint8 codes of G_t
     decoded: list = field(default_factory=list)    # (G, G) float estimates (VAE checkpoints)
     outcome: str = ""
-    extrapolated_last: bool = True
 
     @property
     def steps(self) -> int:
@@ -98,7 +97,10 @@ def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
     from pas.config import config_to_dict
     from pas.envs import INFO_NAMES, CrowdVectorEnv
 
-    env = CrowdVectorEnv(1, cfg.env, seed_base=int(seed), num_threads=1, copy=True)
+    # Next-step autoreset: the step that ends the episode leaves the env in its final state.
+    from gymnasium.vector import AutoresetMode
+    env = CrowdVectorEnv(1, cfg.env, seed_base=int(seed), num_threads=1, copy=True,
+                         autoreset_mode=AutoresetMode.NEXT_STEP)
     laser = _core.Laser(config_to_dict(cfg.env.laser))
     angle_min, inc = laser.angle_min, laser.angle_increment
     g = cfg.env.grid
@@ -131,19 +133,7 @@ def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
             if term[0] or trunc[0]:
                 break
         rec.outcome = INFO_NAMES.get(int(info["code"][0]), str(int(info["code"][0])))
-        final = info["final_obs"]
-        # The core has already reset to the next seed: the robot comes from the final state
-        # (x - g_x, y - g_y, v_x, v_y); humans advance one step at their last velocity.
-        fs = final["state"][0]
-        last = {
-            "robot_position": rec.goal + fs[:2], "robot_velocity": fs[2:4],
-            "robot_heading": state["robot_heading"],
-            "humans": np.concatenate([state["humans"][:, :2] + rec.time_step *
-                                      state["humans"][:, 2:4], state["humans"][:, 2:]], axis=1),
-            "detected": state["detected"], "last_seen_step": state["last_seen_step"],
-            "step": int(state["step"]) + 1, "scan": np.full_like(state["scan"], np.inf),
-        }
-        add(last, final, policy.decode(final))
+        add(env.env_state(0), obs, policy.decode(obs))
     finally:
         env.close()
     return rec
@@ -268,8 +258,7 @@ def render_animation(rec: EpisodeRecord, fps: float = 4.0, dpi: int = 80) -> lis
                 c.set_edgecolor(STATUS_COLORS[rec.status[tb][k]])
                 c.set_visible(t - back >= 0)
         last = t == rec.steps
-        note = f" -- {rec.outcome}" + (" (humans extrapolated)" if rec.extrapolated_last else "") \
-            if last else ""
+        note = f" -- {rec.outcome}" if last else ""
         title.set_text(f"{rec.method}   seed {rec.seed}   step {t}   t = {t * rec.time_step:5.2f} s"
                        f"{note}")
         ims[0].set_data(_CODE_RGB[rec.obs[t]])

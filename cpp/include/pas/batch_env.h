@@ -6,6 +6,11 @@
 // episode totals of the finished one go to the final_* / episode_* buffers (valid only where
 // terminated or truncated is set). Env i plays the seeds seed_base + i + k * num_envs,
 // k = 0, 1, ...
+//
+// With autoreset off (Gymnasium's next-step mode) an env whose episode ended keeps its final
+// state, so the step's outputs are the final observation and its state can be read; the next
+// step() resets it with its next seed instead of stepping, writing the first observation with
+// reward 0 and no episode end.
 #pragma once
 
 #include <condition_variable>
@@ -66,6 +71,9 @@ class BatchEnv {
   // actions: (N, 2) float32, see CrowdEnv::step.
   void step(const float* actions);
 
+  void set_autoreset(bool same_step) { autoreset_ = same_step; }
+  bool autoreset() const { return autoreset_; }
+
   // ORCA robot actions for every env: (N, 2) into `out`.
   void orca_actions(bool ground_truth, const RobotOrcaParams& orca, float* out);
 
@@ -80,6 +88,8 @@ class BatchEnv {
   EnvParams params_;
   std::vector<CrowdEnv> envs_;
   std::vector<std::uint64_t> next_seed_;
+  std::vector<std::uint8_t> pending_reset_;  // next-step mode: reset before the next step
+  bool autoreset_ = true;
   std::uint64_t seed_stride_;
   BatchBuffers buf_;
   GridDtype dtype_ = GridDtype::kUint8;
