@@ -42,6 +42,15 @@ target_compile_options(pas_core PRIVATE ${PAS_CORE_FLAGS})
 # ---- Python module ----------------------------------------------------------------------------
 if(PAS_BUILD_PYTHON)
   find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
+  # pybind11 from pip installs its CMake package inside site-packages: ask it where.
+  if(NOT pybind11_DIR)
+    execute_process(COMMAND ${Python_EXECUTABLE} -m pybind11 --cmakedir
+                    OUTPUT_VARIABLE _pas_pybind11_dir OUTPUT_STRIP_TRAILING_WHITESPACE
+                    RESULT_VARIABLE _pas_pybind11_rc ERROR_QUIET)
+    if(_pas_pybind11_rc EQUAL 0)
+      set(pybind11_DIR ${_pas_pybind11_dir})
+    endif()
+  endif()
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core MODULE
     cpp/bindings/module.cc

@@ -6,9 +6,10 @@ cd "$(dirname "$0")/.."
 SUDO=""
 if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
 APT_PACKAGES=(
-  build-essential libeigen3-dev libgtest-dev ffmpeg default-jre-headless
+  build-essential pkg-config libeigen3-dev libgtest-dev ffmpeg openjdk-17-jdk-headless
   ros-core-dev libroscpp-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
-  libtf2-ros-dev python3-roslaunch python3-rosmaster rosbash
+  libtf2-ros-dev libtf2-dev python3-roslaunch python3-rosmaster python3-rostopic
+  python3-rosparam rosbash
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

@@ -1,0 +1,140 @@
+// The ROS 1 driver: sensors and goal in, LCM observation out, LCM command in, safe cmd_vel out.
+//
+// Subscribes: scan (sensor_msgs/LaserScan), detections (geometry_msgs/PoseArray, e.g.
+// DR-SPAAM's /dr_spaam_detections), odom (nav_msgs/Odometry), move_base_simple/goal
+// (geometry_msgs/PoseStamped), TF map -> base_link and map -> laser frame.
+// Publishes: cmd_vel (geometry_msgs/Twist), ~grid (nav_msgs/OccupancyGrid, the newest O_t).
+// LCM: observation_t out, velocity_cmd_t and heartbeat_t in (guarded decode).
+// Parameters: read once in DriverParams::from_ros, documented in launch/driver_params.yaml.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <geometry_msgs/PoseArray.h>
+#include <geometry_msgs/PoseStamped.h>
+#include <lcm/lcm-cpp.hpp>
+#include <nav_msgs/Odometry.h>
+#include <ros/ros.h>
+#include <sensor_msgs/LaserScan.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_listener.h>
+
+#include "pas_ros/cluster_detector.h"
+#include "pas_ros/command_gate.h"
+#include "pas_ros/lcm_guard.h"
+#include "pas_ros/scan_conversion.h"
+
+namespace pas_ros {
+
+struct DriverParams {
+  std::string lcm_url = "tcpq://127.0.0.1:7700";
+  double lcm_connect_timeout = 15.0;  // keep trying to reach the LCM hub this long at start [s]
+  std::string observation_channel = "PAS_OBSERVATION";
+  std::string command_channel = "PAS_VELOCITY_CMD";
+  std::string heartbeat_channel = "PAS_HEARTBEAT";
+  std::string map_frame = "map";
+  std::string base_frame = "base_link";
+  double time_step = 0.25;          // observation period [s] (the policy's control period)
+  int grid_frames = 4;
+  pas::GridParams grid;
+  pas::LaserParams laser;           // the grid builder's beam layout
+  double person_radius = 0.35;      // disk painted per PoseArray detection [m]
+  bool builtin_detector = true;     // cluster detector when no PoseArray is fresh
+  double detections_timeout = 1.0;  // a PoseArray older than this is not used [s]
+  ClusterParams detector;
+  GateParams gate;
+  double publish_rate = 20.0;       // cmd_vel rate while active or zeroing [Hz], >= 10
+  double scan_timeout = 0.5;        // [s] since the last valid scan
+  double odom_timeout = 0.5;        // [s] since the last odometry message
+  double tf_timeout = 0.5;          // [s] age of the newest map -> base_link transform
+  double goal_tolerance = 0.3;      // goal reached within this distance [m]
+  double max_goal_distance = 30.0;  // farther goals are rejected [m]
+  std::string latency_log;          // CSV of per-observation latencies ("" = none)
+
+  static DriverParams from_ros(const ros::NodeHandle& pnh);  // the one parameter block
+  void validate() const;
+};
+
+class Driver {
+ public:
+  Driver(ros::NodeHandle nh, ros::NodeHandle pnh);
+  ~Driver();
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  double steady_now() const;
+
+  void on_scan(const sensor_msgs::LaserScan::ConstPtr& msg);
+  void on_detections(const geometry_msgs::PoseArray::ConstPtr& msg);
+  void on_odom(const nav_msgs::Odometry::ConstPtr& msg);
+  void on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg);
+  void on_timer(const ros::WallTimerEvent&);
+  void on_lcm_command(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_lcm_heartbeat(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void lcm_loop();
+
+  // Pose of `frame` in the map frame at the latest time: (x, y, yaw, stamp); nullopt if unknown.
+  struct Pose2 {
+    double x, y, yaw;
+    ros::Time stamp;
+  };
+  std::optional<Pose2> lookup(const std::string& frame);
+  bool inputs_ok_locked(double now);  // goal active, scan, odom and TF fresh
+  void publish_locked(double now);     // gate output -> cmd_vel
+  void send_observation_locked(const sensor_msgs::LaserScan& scan, const Pose2& base,
+                               const Pose2& laser, const ScanData& data);
+
+  DriverParams p_;
+  ros::NodeHandle nh_, pnh_;
+  ros::Subscriber scan_sub_, det_sub_, odom_sub_, goal_sub_;
+  ros::Publisher cmd_pub_, grid_pub_;
+  ros::WallTimer timer_;
+  tf2_ros::Buffer tf_buffer_;
+  tf2_ros::TransformListener tf_listener_;
+  std::unique_ptr<lcm::LCM> lcm_;
+  std::thread lcm_thread_;
+  std::atomic<bool> running_{true};
+
+  std::mutex mu_;  // guards everything below
+  Clock::time_point t0_;
+  CommandGate gate_;
+  ObservationStack stack_;
+  std::vector<float> beams_;
+  std::vector<std::uint8_t> stack_buf_;
+  pas_lcm::observation_t obs_;
+  std::int64_t obs_seq_ = 0, episode_id_ = 0;
+  bool goal_active_ = false;
+  double goal_x_ = 0, goal_y_ = 0;
+  ros::Time next_obs_due_;
+  double last_scan_ = -1e9, last_odom_ = -1e9;
+  ros::Time last_tf_stamp_;
+  bool tf_ok_ = false;
+  double pose_yaw_ = 0.0;
+  nav_msgs::Odometry odom_;
+  geometry_msgs::PoseArray::ConstPtr detections_;
+  double detections_time_ = -1e9;
+  std::int64_t last_answered_obs_ = 0;
+  struct ObsTiming {
+    ros::Time scan_stamp;
+    double scan_receipt, sent;
+  };
+  std::map<std::int64_t, ObsTiming> timing_;
+  std::vector<double> chain_ms_;
+  std::ofstream latency_log_;
+  RejectCounts lcm_rejects_;
+  std::uint64_t bad_scans_ = 0, bad_goals_ = 0;
+  int infer_state_ = -1;
+  bool warned_watchdog_ = false;
+};
+
+}  // namespace pas_ros

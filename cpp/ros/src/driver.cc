@@ -1,0 +1,461 @@
+#include "pas_ros/driver.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include <geometry_msgs/Twist.h>
+#include <nav_msgs/OccupancyGrid.h>
+
+namespace pas_ros {
+
+namespace {
+
+double yaw_of(const geometry_msgs::Quaternion& q) {
+  return std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+}
+
+bool finite_quat(const geometry_msgs::Quaternion& q) {
+  return std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z) && std::isfinite(q.w);
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * (v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(pos);
+  const double f = pos - i;
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+}  // namespace
+
+// ---- parameters: the one block -----------------------------------------------------------------
+
+DriverParams DriverParams::from_ros(const ros::NodeHandle& pnh) {
+  DriverParams p;
+  pnh.param("lcm_url", p.lcm_url, p.lcm_url);
+  pnh.param("observation_channel", p.observation_channel, p.observation_channel);
+  pnh.param("command_channel", p.command_channel, p.command_channel);
+  pnh.param("heartbeat_channel", p.heartbeat_channel, p.heartbeat_channel);
+  pnh.param("map_frame", p.map_frame, p.map_frame);
+  pnh.param("base_frame", p.base_frame, p.base_frame);
+  std::string kinematics = "unicycle";
+  pnh.param("kinematics", kinematics, kinematics);
+  if (kinematics != "unicycle" && kinematics != "holonomic")
+    throw std::invalid_argument("kinematics must be unicycle or holonomic, got " + kinematics);
+  p.gate.unicycle = kinematics == "unicycle";
+  pnh.param("time_step", p.time_step, p.time_step);
+  pnh.param("grid_frames", p.grid_frames, p.grid_frames);
+  pnh.param("grid_size", p.grid.size, p.grid.size);
+  pnh.param("grid_resolution", p.grid.resolution, p.grid.resolution);
+  pnh.param("grid_fov_radius", p.grid.fov_radius, p.grid.fov_radius);
+  pnh.param("grid_num_beams", p.laser.num_beams, p.laser.num_beams);
+  pnh.param("grid_range_max", p.laser.range_max, p.laser.range_max);
+  pnh.param("person_radius", p.person_radius, p.person_radius);
+  pnh.param("builtin_detector", p.builtin_detector, p.builtin_detector);
+  pnh.param("detections_timeout", p.detections_timeout, p.detections_timeout);
+  pnh.param("detector_max_range", p.detector.max_range, p.detector.max_range);
+  pnh.param("detector_jump_distance", p.detector.jump_distance, p.detector.jump_distance);
+  pnh.param("detector_min_points", p.detector.min_points, p.detector.min_points);
+  pnh.param("detector_min_width", p.detector.min_width, p.detector.min_width);
+  pnh.param("detector_max_width", p.detector.max_width, p.detector.max_width);
+  p.detector.person_radius = p.person_radius;
+  pnh.param("max_linear_speed", p.gate.max_linear_speed, p.gate.max_linear_speed);
+  pnh.param("max_angular_speed", p.gate.max_angular_speed, p.gate.max_angular_speed);
+  pnh.param("max_linear_accel", p.gate.max_linear_accel, p.gate.max_linear_accel);
+  pnh.param("max_angular_accel", p.gate.max_angular_accel, p.gate.max_angular_accel);
+  pnh.param("command_timeout", p.gate.command_timeout, p.gate.command_timeout);
+  pnh.param("zero_hold", p.gate.zero_hold, p.gate.zero_hold);
+  pnh.param("max_observation_age", p.gate.max_observation_age, p.gate.max_observation_age);
+  pnh.param("publish_rate", p.publish_rate, p.publish_rate);
+  pnh.param("scan_timeout", p.scan_timeout, p.scan_timeout);
+  pnh.param("odom_timeout", p.odom_timeout, p.odom_timeout);
+  pnh.param("tf_timeout", p.tf_timeout, p.tf_timeout);
+  pnh.param("goal_tolerance", p.goal_tolerance, p.goal_tolerance);
+  pnh.param("max_goal_distance", p.max_goal_distance, p.max_goal_distance);
+  pnh.param("latency_log", p.latency_log, p.latency_log);
+  pnh.param("lcm_connect_timeout", p.lcm_connect_timeout, p.lcm_connect_timeout);
+  p.validate();
+  return p;
+}
+
+void DriverParams::validate() const {
+  auto req = [](bool ok, const std::string& what) {
+    if (!ok) throw std::invalid_argument("parameter " + what);
+  };
+  req(std::isfinite(time_step) && time_step > 0.01 && time_step <= 5, "time_step in (0.01, 5]");
+  req(grid_frames >= 1 && grid_frames <= 64, "grid_frames in [1, 64]");
+  grid.validate();
+  laser.validate();
+  detector.validate();
+  gate.validate();
+  req(std::isfinite(person_radius) && person_radius > 0, "person_radius > 0");
+  req(std::isfinite(publish_rate) && publish_rate >= 10 && publish_rate <= 1000,
+      "publish_rate in [10, 1000] Hz");
+  req(gate.command_timeout + 1.0 / publish_rate <= 0.25 + 1e-9,
+      "command_timeout + 1 / publish_rate <= 0.25 s (the 250 ms stop promise)");
+  for (double t : {scan_timeout, odom_timeout, tf_timeout, detections_timeout})
+    req(std::isfinite(t) && t > 0, "scan/odom/tf/detections timeouts > 0");
+  req(std::isfinite(goal_tolerance) && goal_tolerance > 0, "goal_tolerance > 0");
+  req(std::isfinite(max_goal_distance) && max_goal_distance > 0, "max_goal_distance > 0");
+}
+
+// ---- set-up --------------------------------------------------------------------------------------
+
+Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
+    : p_(DriverParams::from_ros(pnh)),
+      nh_(nh),
+      pnh_(pnh),
+      tf_listener_(tf_buffer_),
+      t0_(Clock::now()),
+      gate_(p_.gate),
+      stack_(p_.grid, p_.laser, p_.grid_frames),
+      beams_(p_.laser.num_beams),
+      stack_buf_(static_cast<std::size_t>(p_.grid_frames) * p_.grid.num_cells()) {
+  // The hub may start after us (roslaunch starts nodes together): retry for lcm_connect_timeout.
+  const auto give_up = Clock::now() + std::chrono::duration<double>(p_.lcm_connect_timeout);
+  for (;;) {
+    lcm_ = std::make_unique<lcm::LCM>(p_.lcm_url);
+    if (lcm_->good()) break;
+    if (Clock::now() > give_up || !ros::ok())
+      throw std::runtime_error("cannot open LCM " + p_.lcm_url);
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  }
+  lcm_->subscribe(p_.command_channel, &Driver::on_lcm_command, this);
+  lcm_->subscribe(p_.heartbeat_channel, &Driver::on_lcm_heartbeat, this);
+  if (!p_.latency_log.empty()) {
+    latency_log_.open(p_.latency_log);
+    latency_log_ << "obs_seq,scan_stamp,scan_to_obs_ms,obs_to_cmd_ms,scan_to_cmd_ms,"
+                    "scan_receipt_to_cmd_ms,inference_ms\n";
+  }
+  cmd_pub_ = nh_.advertise<geometry_msgs::Twist>("cmd_vel", 10);
+  grid_pub_ = pnh_.advertise<nav_msgs::OccupancyGrid>("grid", 2);
+  scan_sub_ = nh_.subscribe("scan", 5, &Driver::on_scan, this, ros::TransportHints().tcpNoDelay());
+  det_sub_ = nh_.subscribe("detections", 5, &Driver::on_detections, this,
+                           ros::TransportHints().tcpNoDelay());
+  odom_sub_ = nh_.subscribe("odom", 20, &Driver::on_odom, this, ros::TransportHints().tcpNoDelay());
+  goal_sub_ = nh_.subscribe("move_base_simple/goal", 2, &Driver::on_goal, this);
+  timer_ = nh_.createWallTimer(ros::WallDuration(1.0 / p_.publish_rate), &Driver::on_timer, this);
+  lcm_thread_ = std::thread(&Driver::lcm_loop, this);
+  ROS_INFO("pas_driver: %s, lcm %s, limits v %.2f m/s w %.2f rad/s, watchdog %.0f ms",
+           p_.gate.unicycle ? "unicycle" : "holonomic", p_.lcm_url.c_str(),
+           p_.gate.max_linear_speed, p_.gate.max_angular_speed, p_.gate.command_timeout * 1e3);
+}
+
+Driver::~Driver() {
+  running_ = false;
+  if (lcm_thread_.joinable()) lcm_thread_.join();
+  // Leave the base stopped: a last zero on the way out.
+  cmd_pub_.publish(geometry_msgs::Twist());
+  std::lock_guard<std::mutex> lock(mu_);
+  // stderr: rosconsole may already be shut down here.
+  if (!chain_ms_.empty())
+    std::fprintf(stderr, "pas_driver: scan -> cmd_vel latency p50 %.1f ms p99 %.1f ms over %zu\n",
+                 percentile(chain_ms_, 0.5), percentile(chain_ms_, 0.99), chain_ms_.size());
+  std::uint64_t refused = 0;
+  for (auto n : gate_.refused()) refused += n;
+  std::fprintf(stderr,
+               "pas_driver: lcm rejected %llu, commands accepted %llu refused %llu, bad scans "
+               "%llu, bad goals %llu\n",
+               static_cast<unsigned long long>(lcm_rejects_.total()),
+               static_cast<unsigned long long>(gate_.accepted()),
+               static_cast<unsigned long long>(refused),
+               static_cast<unsigned long long>(bad_scans_),
+               static_cast<unsigned long long>(bad_goals_));
+}
+
+double Driver::steady_now() const {
+  return std::chrono::duration<double>(Clock::now() - t0_).count();
+}
+
+void Driver::lcm_loop() {
+  while (running_ && ros::ok()) {
+    // handleTimeout returns < 0 on error (e.g. hub restart); back off briefly and go on.
+    if (lcm_->handleTimeout(50) < 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+}
+
+std::optional<Driver::Pose2> Driver::lookup(const std::string& frame) {
+  try {
+    const auto t = tf_buffer_.lookupTransform(p_.map_frame, frame, ros::Time(0));
+    const auto& tr = t.transform.translation;
+    if (!std::isfinite(tr.x) || !std::isfinite(tr.y) || !finite_quat(t.transform.rotation))
+      return std::nullopt;
+    return Pose2{tr.x, tr.y, yaw_of(t.transform.rotation), t.header.stamp};
+  } catch (const tf2::TransformException&) {
+    return std::nullopt;
+  }
+}
+
+// ---- inputs --------------------------------------------------------------------------------------
+
+void Driver::on_odom(const nav_msgs::Odometry::ConstPtr& msg) {
+  const auto& tw = msg->twist.twist;
+  if (!std::isfinite(tw.linear.x) || !std::isfinite(tw.linear.y) || !std::isfinite(tw.angular.z))
+    return;  // not fresh: the odometry watchdog will stop the robot
+  std::lock_guard<std::mutex> lock(mu_);
+  odom_ = *msg;
+  last_odom_ = steady_now();
+}
+
+void Driver::on_detections(const geometry_msgs::PoseArray::ConstPtr& msg) {
+  std::lock_guard<std::mutex> lock(mu_);
+  detections_ = msg;
+  detections_time_ = steady_now();
+}
+
+void Driver::on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg) {
+  const auto& pos = msg->pose.position;
+  std::string why;
+  const std::string& f = msg->header.frame_id;
+  const std::string fr = !f.empty() && f[0] == '/' ? f.substr(1) : f;
+  if (!std::isfinite(pos.x) || !std::isfinite(pos.y) || !std::isfinite(pos.z) ||
+      !finite_quat(msg->pose.orientation))
+    why = "non-finite";
+  else if (!fr.empty() && fr != p_.map_frame)
+    why = "frame '" + fr + "' is not " + p_.map_frame;
+  const auto base = lookup(p_.base_frame);
+  if (why.empty() && base && std::hypot(pos.x - base->x, pos.y - base->y) > p_.max_goal_distance)
+    why = "farther than max_goal_distance";
+  if (why.empty() && !base && std::hypot(pos.x, pos.y) > 1e4) why = "absurdly far";
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!why.empty()) {
+    ++bad_goals_;
+    ROS_WARN("pas_driver: goal rejected (%s); keeping the current state", why.c_str());
+    return;
+  }
+  const double now = steady_now();
+  goal_x_ = pos.x;
+  goal_y_ = pos.y;
+  goal_active_ = true;
+  ++episode_id_;
+  stack_.reset();
+  gate_.stop(now);  // the old goal's commands are void
+  next_obs_due_ = ros::Time(0);
+  ROS_INFO("pas_driver: new goal (%.2f, %.2f) in %s, episode %lld", goal_x_, goal_y_,
+           p_.map_frame.c_str(), static_cast<long long>(episode_id_));
+}
+
+void Driver::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg) {
+  ScanData s;
+  s.angle_min = msg->angle_min;
+  s.angle_increment = msg->angle_increment;
+  s.range_min = msg->range_min;
+  s.range_max = msg->range_max;
+  s.ranges = msg->ranges;
+  const std::string bad = check_scan(s, msg->angle_max);
+  std::lock_guard<std::mutex> lock(mu_);
+  const double now = steady_now();
+  if (!bad.empty()) {
+    ++bad_scans_;
+    ROS_WARN_THROTTLE(5.0, "pas_driver: scan rejected (%s), %llu so far", bad.c_str(),
+                      static_cast<unsigned long long>(bad_scans_));
+    return;
+  }
+  last_scan_ = now;
+  if (!goal_active_) return;
+  // Observations every time_step on the scan clock: the first scan at or after the due time
+  // (half a scan period early is on time).
+  const double period = msg->scan_time > 0 && std::isfinite(msg->scan_time) ? msg->scan_time : 0.1;
+  if (!next_obs_due_.isZero() && msg->header.stamp.toSec() < next_obs_due_.toSec() - period / 2)
+    return;
+  const auto base = lookup(p_.base_frame);
+  const auto laser = lookup(msg->header.frame_id);
+  if (!base || !laser) {
+    ROS_WARN_THROTTLE(2.0, "pas_driver: no TF %s -> %s / %s", p_.map_frame.c_str(),
+                      p_.base_frame.c_str(), msg->header.frame_id.c_str());
+    return;
+  }
+  last_tf_stamp_ = base->stamp;
+  tf_ok_ = true;
+  pose_yaw_ = base->yaw;
+  if (!inputs_ok_locked(now)) return;  // stale odometry or TF: no observation, no command
+  if (std::hypot(base->x - goal_x_, base->y - goal_y_) < p_.goal_tolerance) {
+    ROS_INFO("pas_driver: goal (%.2f, %.2f) reached", goal_x_, goal_y_);
+    goal_active_ = false;
+    gate_.stop(now);
+    return;
+  }
+  // Next due time: one period on; after a gap of more than a period, restart the schedule.
+  const double t = msg->header.stamp.toSec();
+  const double due = next_obs_due_.toSec();
+  next_obs_due_ = ros::Time(next_obs_due_.isZero() || t - due > p_.time_step ? t + p_.time_step
+                                                                            : due + p_.time_step);
+  timing_[obs_seq_ + 1] = ObsTiming{msg->header.stamp, now, 0.0};
+  send_observation_locked(*msg, *base, *laser, s);
+}
+
+void Driver::send_observation_locked(const sensor_msgs::LaserScan& scan, const Pose2& base,
+                                     const Pose2& laser, const ScanData& data) {
+  const double now = steady_now();
+  resample_scan(data, p_.laser, 0.0, beams_.data());
+  // People: fresh PoseArray detections in the map frame, else the built-in detector.
+  std::vector<pas::Circle> people;
+  if (detections_ && now - detections_time_ <= p_.detections_timeout) {
+    const auto df = lookup(detections_->header.frame_id);
+    if (df) {
+      const double c = std::cos(df->yaw), s = std::sin(df->yaw);
+      for (const auto& ps : detections_->poses) {
+        const double x = ps.position.x, y = ps.position.y;
+        if (!std::isfinite(x) || !std::isfinite(y) || std::hypot(x, y) > 50.0) continue;
+        people.push_back({pas::Vec2(df->x + c * x - s * y, df->y + s * x + c * y),
+                          p_.person_radius});
+      }
+    }
+  } else if (p_.builtin_detector) {
+    const double c = std::cos(laser.yaw), s = std::sin(laser.yaw);
+    for (const pas::Vec2& q : detect_people(data, p_.detector))
+      people.push_back({pas::Vec2(laser.x + c * q.x() - s * q.y(), laser.y + s * q.x() + c * q.y()),
+                        p_.person_radius});
+  }
+  stack_.push(pas::Vec2(base.x, base.y), laser.yaw, beams_.data(), people);
+  stack_.copy_stack(stack_buf_.data());
+
+  // Robot state: odometry twist (base_link) rotated into the map frame.
+  const auto& tw = odom_.twist.twist;
+  const double c = std::cos(base.yaw), s = std::sin(base.yaw);
+  pas_lcm::observation_t& o = obs_;
+  o.utime = static_cast<std::int64_t>(scan.header.stamp.toNSec() / 1000);
+  o.seq = ++obs_seq_;
+  o.schema_version = kSchemaVersion;
+  o.episode_id = episode_id_;
+  o.kinematics = p_.gate.unicycle ? 1 : 0;
+  o.x = base.x;
+  o.y = base.y;
+  o.theta = base.yaw;
+  o.vx = c * tw.linear.x - s * tw.linear.y;
+  o.vy = s * tw.linear.x + c * tw.linear.y;
+  o.v = tw.linear.x;
+  o.omega = tw.angular.z;
+  o.goal_x = goal_x_;
+  o.goal_y = goal_y_;
+  o.time_step = p_.time_step;
+  o.resolution = p_.grid.resolution;
+  o.num_frames = p_.grid_frames;
+  o.rows = o.cols = p_.grid.size;
+  o.num_cells = static_cast<std::int32_t>(stack_buf_.size());
+  o.grid.assign(stack_buf_.begin(), stack_buf_.end());
+  lcm_->publish(p_.observation_channel, &o);
+  gate_.note_observation(o.seq, o.utime, steady_now());
+  timing_[o.seq].sent = steady_now();
+  while (timing_.size() > 64) timing_.erase(timing_.begin());
+
+  if (grid_pub_.getNumSubscribers() > 0) {
+    nav_msgs::OccupancyGrid g;
+    g.header.stamp = scan.header.stamp;
+    g.header.frame_id = p_.map_frame;
+    g.info.map_load_time = scan.header.stamp;
+    g.info.resolution = static_cast<float>(p_.grid.resolution);
+    g.info.width = g.info.height = p_.grid.size;
+    const double half = 0.5 * p_.grid.size * p_.grid.resolution;
+    g.info.origin.position.x = base.x - half;
+    g.info.origin.position.y = base.y - half;
+    g.info.origin.orientation.w = 1.0;
+    g.data.resize(p_.grid.num_cells());
+    to_occupancy_values(stack_.newest(), p_.grid.num_cells(), g.data.data());
+    grid_pub_.publish(g);
+  }
+}
+
+bool Driver::inputs_ok_locked(double now) {
+  const bool tf_fresh = tf_ok_ && (ros::Time::now() - last_tf_stamp_).toSec() <= p_.tf_timeout;
+  return goal_active_ && now - last_scan_ <= p_.scan_timeout &&
+         now - last_odom_ <= p_.odom_timeout && tf_fresh;
+}
+
+// ---- commands ------------------------------------------------------------------------------------
+
+void Driver::on_lcm_command(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  pas_lcm::velocity_cmd_t m;
+  const DecodeError e = decode_velocity_cmd(rbuf->data, rbuf->data_size, &m);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (e != DecodeError::kOk) {
+    lcm_rejects_.add(e);
+    ROS_WARN_THROTTLE(5.0, "pas_driver: LCM command rejected (%s), %llu so far",
+                      decode_error_name(e), static_cast<unsigned long long>(lcm_rejects_.total()));
+    return;
+  }
+  Command c;
+  c.seq = m.seq;
+  c.obs_seq = m.obs_seq;
+  c.obs_utime = m.obs_utime;
+  c.unicycle = m.kinematics == 1;
+  if (c.unicycle) {
+    c.vel = {m.v, 0.0, m.omega};
+  } else {  // map frame -> base_link with the newest heading
+    const double cy = std::cos(pose_yaw_), sy = std::sin(pose_yaw_);
+    c.vel = {cy * m.vx + sy * m.vy, -sy * m.vx + cy * m.vy, 0.0};
+  }
+  const double now = steady_now();
+  const Verdict v = gate_.offer(c, now);
+  if (v != Verdict::kAccepted) {
+    ROS_WARN_THROTTLE(5.0, "pas_driver: command refused (%s)", verdict_name(v));
+    return;
+  }
+  warned_watchdog_ = false;
+  if (m.obs_seq != last_answered_obs_) {  // a new answer goes out at once
+    last_answered_obs_ = m.obs_seq;
+    publish_locked(now);
+    const auto it = timing_.find(m.obs_seq);
+    if (it != timing_.end() && it->second.sent > 0) {
+      const double chain = (ros::Time::now() - it->second.scan_stamp).toSec() * 1e3;
+      chain_ms_.push_back(chain);
+      if (chain_ms_.size() > 100000) chain_ms_.erase(chain_ms_.begin(), chain_ms_.begin() + 50000);
+      if (latency_log_.is_open())
+        latency_log_ << m.obs_seq << ',' << it->second.scan_stamp.toSec() << ','
+                     << (it->second.sent - it->second.scan_receipt) * 1e3 << ','
+                     << (now - it->second.sent) * 1e3 << ',' << chain << ','
+                     << (steady_now() - it->second.scan_receipt) * 1e3 << ',' << m.inference_ms
+                     << '\n' << std::flush;
+    }
+  }
+}
+
+void Driver::on_lcm_heartbeat(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  pas_lcm::heartbeat_t m;
+  const DecodeError e = decode_heartbeat(rbuf->data, rbuf->data_size, &m);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (e != DecodeError::kOk) {
+    lcm_rejects_.add(e);
+    return;
+  }
+  if (m.state != infer_state_) {
+    static const char* names[] = {"starting", "warming up", "ready", "error"};
+    ROS_INFO("pas_driver: inference process %s (answered %lld, rejected %lld, p99 %.1f ms)",
+             names[m.state], static_cast<long long>(m.answered), static_cast<long long>(m.rejected),
+             m.latency_p99_ms);
+    infer_state_ = m.state;
+  }
+}
+
+void Driver::publish_locked(double now) {
+  const bool was_active = gate_.active();
+  const auto out = gate_.output(now, inputs_ok_locked(now));
+  if (was_active && !gate_.active() && !warned_watchdog_) {
+    warned_watchdog_ = true;
+    ROS_WARN("pas_driver: stopping: %s", !goal_active_ ? "no active goal"
+                                         : inputs_ok_locked(now) ? "no fresh valid command"
+                                                                 : "stale scan, odometry or TF");
+  }
+  if (!out) return;
+  geometry_msgs::Twist t;
+  t.linear.x = out->vx;
+  t.linear.y = out->vy;
+  t.angular.z = out->wz;
+  cmd_pub_.publish(t);
+}
+
+void Driver::on_timer(const ros::WallTimerEvent&) {
+  const auto base = lookup(p_.base_frame);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (base) {
+    last_tf_stamp_ = base->stamp;
+    tf_ok_ = true;
+    pose_yaw_ = base->yaw;
+  }
+  publish_locked(steady_now());
+}
+
+}  // namespace pas_ros

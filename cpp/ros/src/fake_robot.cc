@@ -1,0 +1,225 @@
+#include "pas_ros/fake_robot.h"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <geometry_msgs/PoseArray.h>
+#include <geometry_msgs/PoseStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <nav_msgs/Odometry.h>
+#include <sensor_msgs/LaserScan.h>
+
+namespace pas_ros {
+
+namespace {
+
+geometry_msgs::Quaternion yaw_quat(double yaw) {
+  geometry_msgs::Quaternion q;
+  q.z = std::sin(yaw / 2);
+  q.w = std::cos(yaw / 2);
+  return q;
+}
+
+geometry_msgs::TransformStamped transform(const std::string& parent, const std::string& child,
+                                          double x, double y, double yaw, const ros::Time& stamp) {
+  geometry_msgs::TransformStamped t;
+  t.header.stamp = stamp;
+  t.header.frame_id = parent;
+  t.child_frame_id = child;
+  t.transform.translation.x = x;
+  t.transform.translation.y = y;
+  t.transform.rotation = yaw_quat(yaw);
+  return t;
+}
+
+}  // namespace
+
+FakeRobotParams FakeRobotParams::from_ros(const ros::NodeHandle& pnh) {
+  FakeRobotParams p;
+  pas::ScenarioParams& s = p.env.scenario;
+  std::string kinematics = "unicycle";
+  pnh.param("kinematics", kinematics, kinematics);
+  if (kinematics != "unicycle" && kinematics != "holonomic")
+    throw std::invalid_argument("kinematics must be unicycle or holonomic, got " + kinematics);
+  s.kinematics = kinematics == "unicycle" ? pas::Kinematics::kUnicycle : pas::Kinematics::kHolonomic;
+  const bool uni = s.kinematics == pas::Kinematics::kUnicycle;
+  // Defaults: the paper scenario, or the Turtlebot variant for a unicycle (SPEC section 2).
+  s.num_humans = uni ? 4 : 6;
+  s.human_radius_min = uni ? 0.3 : 0.3;
+  s.human_radius_max = uni ? 0.3 : 0.4;
+  s.human_speed_min = 0.5;
+  s.human_speed_max = uni ? 0.5 : 1.5;
+  s.orca_safety_space = uni ? 0.25 : 0.15;
+  s.robot_max_speed = uni ? 0.5 : 2.0;
+  int seed = 1000, num_humans = s.num_humans;
+  pnh.param("seed", seed, seed);
+  p.seed = static_cast<std::uint64_t>(std::max(0, seed));
+  pnh.param("num_humans", num_humans, num_humans);
+  s.num_humans = num_humans;
+  pnh.param("human_radius_min", s.human_radius_min, s.human_radius_min);
+  pnh.param("human_radius_max", s.human_radius_max, s.human_radius_max);
+  pnh.param("human_speed_min", s.human_speed_min, s.human_speed_min);
+  pnh.param("human_speed_max", s.human_speed_max, s.human_speed_max);
+  pnh.param("orca_safety_space", s.orca_safety_space, s.orca_safety_space);
+  pnh.param("robot_radius", s.robot_radius, s.robot_radius);
+  pnh.param("robot_max_speed", s.robot_max_speed, s.robot_max_speed);
+  pnh.param("start_half_width", s.start_half_width, s.start_half_width);
+  pnh.param("min_start_goal_dist", s.min_start_goal_dist, s.min_start_goal_dist);
+  pnh.param("sim_rate", p.sim_rate, p.sim_rate);
+  pnh.param("scan_every", p.scan_every, p.scan_every);
+  pnh.param("num_beams", p.env.laser.num_beams, p.env.laser.num_beams);
+  p.env.laser.range_max = 25.0;  // RPLIDAR A3
+  pnh.param("range_max", p.env.laser.range_max, p.env.laser.range_max);
+  pnh.param("base_max_accel", p.base_max_accel, p.base_max_accel);
+  pnh.param("base_max_omega", p.base_max_omega, p.base_max_omega);
+  pnh.param("cmd_timeout", p.cmd_timeout, p.cmd_timeout);
+  pnh.param("publish_detections", p.publish_detections, p.publish_detections);
+  pnh.param("publish_goal", p.publish_goal, p.publish_goal);
+  pnh.param("map_frame", p.map_frame, p.map_frame);
+  pnh.param("odom_frame", p.odom_frame, p.odom_frame);
+  pnh.param("base_frame", p.base_frame, p.base_frame);
+  pnh.param("laser_frame", p.laser_frame, p.laser_frame);
+  pnh.param("trace_path", p.trace_path, p.trace_path);
+  if (!(std::isfinite(p.sim_rate) && p.sim_rate >= 4 && p.sim_rate <= 1000))
+    throw std::invalid_argument("sim_rate must be in [4, 1000] Hz");
+  if (p.scan_every < 1) throw std::invalid_argument("scan_every must be >= 1");
+  const double dt = 1.0 / p.sim_rate;
+  s.time_step = dt;
+  s.max_steps = 1000000;  // the core's upper bound: 14 h at 20 Hz; the fake robot never resets
+  s.robot_max_accel = p.base_max_accel;
+  s.unicycle_max_dv = p.base_max_accel * dt;
+  s.unicycle_max_dtheta = p.base_max_omega * dt;
+  p.env.obs_frames = 1;
+  p.env.validate();  // throws, naming the parameter
+  return p;
+}
+
+FakeRobot::FakeRobot(ros::NodeHandle nh, ros::NodeHandle pnh)
+    : p_(FakeRobotParams::from_ros(pnh)), nh_(nh), pnh_(pnh), env_(p_.env) {
+  env_.reset(p_.seed);
+  scan_pub_ = nh_.advertise<sensor_msgs::LaserScan>("scan", 5);
+  det_pub_ = nh_.advertise<geometry_msgs::PoseArray>("detections", 5);
+  odom_pub_ = nh_.advertise<nav_msgs::Odometry>("odom", 20);
+  goal_pub_ = nh_.advertise<geometry_msgs::PoseStamped>("move_base_simple/goal", 1, true);
+  cmd_sub_ = nh_.subscribe("cmd_vel", 10, &FakeRobot::on_cmd, this,
+                           ros::TransportHints().tcpNoDelay());
+  const ros::Time now = ros::Time::now();
+  static_tf_.sendTransform(
+      {transform(p_.map_frame, p_.odom_frame, 0, 0, 0, now),
+       transform(p_.base_frame, p_.laser_frame, 0, 0, 0, now)});
+  if (!p_.trace_path.empty()) {
+    trace_.open(p_.trace_path);
+    trace_ << "t,x,y,theta,vx,vy,v,goal_dist,min_gap,cmd_age,cmd_vx,cmd_vy,cmd_wz,contacts\n";
+  }
+  start_ = ros::WallTime::now();
+  publish_state(now, true);
+  if (p_.publish_goal) {
+    geometry_msgs::PoseStamped g;
+    g.header.stamp = now;
+    g.header.frame_id = p_.map_frame;
+    g.pose.position.x = env_.goal().x();
+    g.pose.position.y = env_.goal().y();
+    g.pose.orientation.w = 1.0;
+    goal_pub_.publish(g);
+  }
+  timer_ = nh_.createWallTimer(ros::WallDuration(1.0 / p_.sim_rate), &FakeRobot::on_tick, this);
+  ROS_INFO("pas_fake_robot: seed %llu, start (%.2f, %.2f), goal (%.2f, %.2f), %d humans, %s",
+           static_cast<unsigned long long>(p_.seed), env_.robot_position().x(),
+           env_.robot_position().y(), env_.goal().x(), env_.goal().y(), env_.num_humans(),
+           p_.env.scenario.kinematics == pas::Kinematics::kUnicycle ? "unicycle" : "holonomic");
+}
+
+void FakeRobot::on_cmd(const geometry_msgs::Twist::ConstPtr& msg) {
+  cmd_ = *msg;
+  cmd_time_ = ros::WallTime::now();
+  have_cmd_ = true;
+}
+
+void FakeRobot::on_tick(const ros::WallTimerEvent&) {
+  const double dt = 1.0 / p_.sim_rate;
+  const double age = have_cmd_ ? (ros::WallTime::now() - cmd_time_).toSec() : 1e9;
+  geometry_msgs::Twist c = age <= p_.cmd_timeout ? cmd_ : geometry_msgs::Twist();
+  // Like the Kobuki: whatever arrives is applied (non-finite becomes zero here; the real base
+  // would saturate it, which is why the driver is the safety gate).
+  auto fin = [](double x) { return std::isfinite(x) ? x : 0.0; };
+  const double th = env_.robot_heading();
+  if (p_.env.scenario.kinematics == pas::Kinematics::kHolonomic) {
+    const double vx = fin(c.linear.x), vy = fin(c.linear.y);
+    env_.step(std::cos(th) * vx - std::sin(th) * vy, std::sin(th) * vx + std::cos(th) * vy);
+  } else {
+    env_.step(fin(c.linear.x) - env_.robot_speed_command(), fin(c.angular.z) * dt);
+  }
+  ++tick_;
+  double gap = 1e9;
+  for (const auto& h : env_.humans())
+    gap = std::min(gap, (h.center - env_.robot_position()).norm() - h.radius -
+                            p_.env.scenario.robot_radius);
+  if (gap < 0) ++contacts_;
+  publish_state(ros::Time::now(), tick_ % p_.scan_every == 0);
+  if (trace_.is_open()) {
+    const auto& pos = env_.robot_position();
+    const auto& vel = env_.robot_velocity();
+    trace_ << (ros::WallTime::now() - start_).toSec() << ',' << pos.x() << ',' << pos.y() << ','
+           << env_.robot_heading() << ',' << vel.x() << ',' << vel.y() << ','
+           << env_.robot_speed_command() << ',' << (pos - env_.goal()).norm() << ',' << gap << ','
+           << std::min(age, 1e3) << ',' << c.linear.x << ',' << c.linear.y << ',' << c.angular.z
+           << ',' << contacts_ << '\n' << std::flush;
+  }
+}
+
+void FakeRobot::publish_state(const ros::Time& stamp, bool with_scan) {
+  const auto& pos = env_.robot_position();
+  const auto& vel = env_.robot_velocity();
+  const double th = env_.robot_heading();
+  tf_.sendTransform(transform(p_.odom_frame, p_.base_frame, pos.x(), pos.y(), th, stamp));
+  nav_msgs::Odometry od;
+  od.header.stamp = stamp;
+  od.header.frame_id = p_.odom_frame;
+  od.child_frame_id = p_.base_frame;
+  od.pose.pose.position.x = pos.x();
+  od.pose.pose.position.y = pos.y();
+  od.pose.pose.orientation = yaw_quat(th);
+  // Twist in the child frame (REP-105): body-frame velocity.
+  od.twist.twist.linear.x = std::cos(th) * vel.x() + std::sin(th) * vel.y();
+  od.twist.twist.linear.y = -std::sin(th) * vel.x() + std::cos(th) * vel.y();
+  od.twist.twist.angular.z = 0.0;
+  if (p_.env.scenario.kinematics == pas::Kinematics::kUnicycle) {
+    float st[7];
+    env_.robot_state(st);
+    od.twist.twist.angular.z = st[6];
+  }
+  odom_pub_.publish(od);
+  if (!with_scan) return;
+  const pas::LaserParams& lp = p_.env.laser;
+  sensor_msgs::LaserScan sc;
+  sc.header.stamp = stamp;
+  sc.header.frame_id = p_.laser_frame;
+  sc.angle_min = static_cast<float>(lp.angle_min());
+  sc.angle_increment = static_cast<float>(lp.angle_increment());
+  sc.angle_max = static_cast<float>(lp.angle_min() + lp.angle_increment() * (lp.num_beams - 1));
+  sc.scan_time = static_cast<float>(p_.scan_every / p_.sim_rate);
+  sc.time_increment = sc.scan_time / lp.num_beams;
+  sc.range_min = 0.15f;  // RPLIDAR A3
+  sc.range_max = static_cast<float>(lp.range_max);
+  sc.ranges = env_.scan();
+  for (float& r : sc.ranges)
+    if (r < sc.range_min) r = -std::numeric_limits<float>::infinity();  // REP-117: too close
+  scan_pub_.publish(sc);
+  if (!p_.publish_detections) return;
+  geometry_msgs::PoseArray pa;
+  pa.header = sc.header;
+  const double c = std::cos(th), s = std::sin(th);
+  for (int h = 0; h < env_.num_humans(); ++h) {
+    if (!env_.detected()[h]) continue;
+    const pas::Vec2 d = env_.humans()[h].center - pos;
+    geometry_msgs::Pose ps;
+    ps.position.x = c * d.x() + s * d.y();
+    ps.position.y = -s * d.x() + c * d.y();
+    ps.orientation.w = 1.0;
+    pa.poses.push_back(ps);
+  }
+  det_pub_.publish(pa);
+}
+
+}  // namespace pas_ros

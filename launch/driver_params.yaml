@@ -1,0 +1,58 @@
+# pas_driver parameters (private namespace ~). Every parameter the driver reads is here, with
+# its default; the defaults themselves live in one typed place, DriverParams in
+# cpp/ros/include/pas_ros/driver.h, and are read in one block (DriverParams::from_ros).
+# Values below are for a Turtlebot 2i (unicycle, SPEC section 2); launch/sim.launch overrides the
+# kinematics and limits for the holonomic paper robot.
+
+# ---- LCM link to the inference process (python -m pas.infer) ---------------------------------
+lcm_url: tcpq://127.0.0.1:7700          # tcpq with the lcm hub on this machine; never multicast
+lcm_connect_timeout: 15.0               # keep trying to reach the hub this long at start [s]
+observation_channel: PAS_OBSERVATION    # observation_t out
+command_channel: PAS_VELOCITY_CMD       # velocity_cmd_t in
+heartbeat_channel: PAS_HEARTBEAT        # heartbeat_t in (logged, never trusted for safety)
+
+# ---- frames ---------------------------------------------------------------------------------------
+map_frame: map                          # fixed frame of pose, goal and grid (AMCL's map)
+base_frame: base_link                   # robot body; pose = TF map -> base_link
+
+# ---- policy input (must match the exported model's metadata; pas.infer refuses mismatches) ----
+kinematics: unicycle                    # unicycle (v, omega) or holonomic (vx, vy)
+time_step: 0.25                         # observation period = policy control period [s]
+grid_frames: 4                          # T_O, frames in the stack
+grid_size: 100                          # cells per side
+grid_resolution: 0.1                    # [m per cell]
+grid_fov_radius: 3.0                    # cells beyond this range are unknown [m]
+grid_num_beams: 1440                    # the grid builder's beams; incoming scans are resampled
+grid_range_max: 25.0                    # [m]
+
+# ---- people -------------------------------------------------------------------------------------
+person_radius: 0.3                      # disk painted per detection [m] (Turtlebot humans: 0.3)
+builtin_detector: true                  # laser-cluster detector when no fresh PoseArray arrives
+detections_timeout: 1.0                 # PoseArray older than this is ignored [s]
+detector_max_range: 3.5                 # cluster detector: ignore returns beyond [m]
+detector_jump_distance: 0.15            # split clusters at larger gaps [m]
+detector_min_points: 3                  # smaller clusters are noise
+detector_min_width: 0.05                # [m]
+detector_max_width: 0.9                 # wider clusters are walls or groups [m]
+
+# ---- safety gate ---------------------------------------------------------------------------------
+# Limits are about twice the policy's own (0.4 m/s^2 from dv 0.1 per 0.25 s) so that the gate
+# catches faults and never shapes a normal command; speed limits equal the robot's.
+max_linear_speed: 0.5                   # |v| (unicycle) or |(vx, vy)| (holonomic) [m/s]
+max_angular_speed: 1.0                  # |omega| [rad/s] (dtheta 0.25 per 0.25 s)
+max_linear_accel: 0.8                   # speeding up [m/s^2]; braking is never limited
+max_angular_accel: 8.0                  # turning faster [rad/s^2]
+command_timeout: 0.15                   # a command is fresh this long [s]; + 1/publish_rate <= 0.25
+zero_hold: 1.0                          # after a stop, zeros this long, then silence [s]
+max_observation_age: 0.6                # commands must answer an observation this recent [s]
+publish_rate: 20.0                      # cmd_vel rate while moving or zeroing [Hz], >= 10
+scan_timeout: 0.5                       # stop when the last valid scan is older [s]
+odom_timeout: 0.5                       # stop when the last odometry is older [s]
+tf_timeout: 0.5                         # stop when the newest map -> base_link is older [s]
+
+# ---- goal ------------------------------------------------------------------------------------------
+goal_tolerance: 0.3                     # goal reached within this distance [m] (robot radius)
+max_goal_distance: 30.0                 # farther goals are rejected [m]
+
+# ---- diagnostics -----------------------------------------------------------------------------------
+latency_log: ""                         # CSV of scan -> cmd_vel latency per observation ("" = off)

@@ -1,0 +1,168 @@
+"""pas.export: TorchScript parity with the eager agent, metadata, sha256, refusal of bad files.
+
+Kinds: parity test (random-init agent, recorded simulator observations, <= 1e-5), file-integrity
+tests (sha256 mismatch, truncation, missing sidecar, lying metadata refused before or at the probe
+forward pass), and one run of each real command line.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from pas import export as E  # noqa: E402
+from pas.config import load_config, save_config  # noqa: E402
+
+SMALL = ["model.channels=[8,16,16,16,8]", "model.latent_dim=16", "model.rnn_hidden=16",
+         "model.rnn_input=16", "model.actor_hidden=16", "model.critic_hidden=[16,8]"]
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (env.get("PYTHONPATH"), str(ROOT / "python")) if p)
+    return env
+
+
+@pytest.fixture(scope="module")
+def agent():
+    from pas.agent import build_agent
+
+    torch.manual_seed(0)
+    return build_agent(load_config([], SMALL))
+
+
+@pytest.fixture(scope="module")
+def exported(agent, tmp_path_factory):
+    out = tmp_path_factory.mktemp("export") / "policy.ts"
+    meta = E.export_policy(agent, out, parity_steps=24)
+    return out, meta
+
+
+def test_parity_with_eager_agent(agent, exported):
+    out, meta = exported
+    assert meta["parity"]["max_abs_diff"] <= E.PARITY_TOL
+    # And independently of the export's own check: load the file and compare again.
+    sha, m2 = E.verify_model_file(out)
+    assert sha == meta["sha256"] and m2["config_hash"] == meta["config_hash"]
+    scripted = torch.jit.load(str(out))
+    records = E.record_observations(agent.config, agent, steps=30, seed=1003)
+    assert E.parity_check(agent, scripted, records) <= E.PARITY_TOL
+
+
+def test_metadata_contents(exported):
+    _, meta = exported
+    assert meta["grid"]["frames"] == 4 and meta["grid"]["rows"] == 100
+    assert meta["kinematics"] == "holonomic" and meta["state"]["dim"] == 4
+    assert meta["hidden"]["dim"] == 16 and meta["limits"]["time_step"] == 0.25
+    assert len(meta["config_hash"]) == 64
+
+
+def test_sha256_sidecar_format(exported):
+    out, meta = exported
+    line = out.with_name(out.name + ".sha256").read_text()
+    assert line == f"{meta['sha256']}  {out.name}\n"
+
+
+def _copy(exported, tmp_path):
+    out, _ = exported
+    dst = tmp_path / "p.ts"
+    dst.write_bytes(out.read_bytes())
+    (tmp_path / "p.ts.sha256").write_text(out.with_name(out.name + ".sha256").read_text())
+    return dst
+
+
+def test_modified_file_refused(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    data = bytearray(p.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    p.write_bytes(bytes(data))
+    with pytest.raises(E.ModelFileError, match="does not match"):
+        E.verify_model_file(p)
+
+
+def test_truncated_file_refused(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    p.write_bytes(p.read_bytes()[:1000])
+    with pytest.raises(E.ModelFileError, match="does not match"):
+        E.verify_model_file(p)
+
+
+def test_missing_sidecar_refused(exported, tmp_path):
+    p = _copy(exported, tmp_path)
+    (tmp_path / "p.ts.sha256").unlink()
+    with pytest.raises(E.ModelFileError, match="missing"):
+        E.verify_model_file(p)
+
+
+def test_truncated_file_with_matching_sha_refused(exported, tmp_path):
+    """Even a consistent sidecar cannot make a truncated archive load."""
+    import hashlib
+
+    p = _copy(exported, tmp_path)
+    data = p.read_bytes()[:5000]
+    p.write_bytes(data)
+    (tmp_path / "p.ts.sha256").write_text(hashlib.sha256(data).hexdigest() + "  p.ts\n")
+    with pytest.raises(E.ModelFileError, match="not a readable"):
+        E.verify_model_file(p)
+
+
+def test_lying_metadata_refused_by_probe(exported, tmp_path):
+    """Metadata that does not fit the module (grid 64x64 for a 100x100 encoder) fails the probe."""
+    import hashlib
+    import io
+
+    from pas.infer import PolicyRunner
+
+    out, meta = exported
+    m = json.loads(json.dumps(meta))
+    m["grid"]["rows"] = m["grid"]["cols"] = 64
+    buf = io.BytesIO()
+    torch.jit.save(torch.jit.load(str(out)), buf, _extra_files={"metadata.json": json.dumps(m)})
+    p = tmp_path / "lie.ts"
+    p.write_bytes(buf.getvalue())
+    (tmp_path / "lie.ts.sha256").write_text(hashlib.sha256(buf.getvalue()).hexdigest() + "  x\n")
+    with pytest.raises(E.ModelFileError, match="probe"):
+        PolicyRunner(p)
+
+
+def test_ground_truth_methods_not_exportable():
+    from pas.agent import build_agent
+
+    a = build_agent(load_config([], SMALL + ["method=gt-fe", "model.encoder=cnn",
+                                             "model.grid_input=gt", "model.sequence=false"]),
+                    load_gt_vae=False)
+    with pytest.raises(ValueError, match="ground-truth"):
+        E.export_policy(a, "/nonexistent/x.ts")
+
+
+def test_command_lines(agent, tmp_path):
+    """python -m pas.export on a run folder, then python -m pas.infer refusing a damaged copy."""
+    run = tmp_path / "run"
+    run.mkdir()
+    save_config(agent.config, run / "config.yaml")
+    torch.save({"model": agent.model.state_dict()}, run / "best.pt")
+    out = tmp_path / "policy.ts"
+    r = subprocess.run([sys.executable, "-m", "pas.export", "--checkpoint", str(run), "--out",
+                        str(out), "--parity-steps", "8"], env=_env(), capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "parity" in r.stdout and out.is_file()
+    data = bytearray(out.read_bytes())
+    data[-10] ^= 1
+    out.write_bytes(bytes(data))
+    r = subprocess.run([sys.executable, "-m", "pas.infer", "--model", str(out), "--lcm-url",
+                        "memq://"], env=_env(), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "refusing the model" in r.stderr and "sha256" in r.stderr
+
+
+def test_goal_seeker_export(tmp_path):
+    out = tmp_path / "goal.ts"
+    meta = E.export_goal_seeker(load_config([], ["env.scenario.kinematics=unicycle"]), out)
+    assert meta["kinematics"] == "unicycle" and meta["parity"]["max_abs_diff"] <= E.PARITY_TOL
+    E.verify_model_file(out)

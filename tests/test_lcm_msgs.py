@@ -1,0 +1,164 @@
+"""pas_lcm types and the guarded decoders: round trips and hostile messages.
+
+Kinds: round-trip tests, hostile-input tests (truncated, oversized, wrong type, huge or negative
+lengths, NaN, out-of-range), and a mutation fuzz (every mutated message is either decoded into a
+valid message or rejected with a reason; nothing else escapes).
+"""
+
+import math
+import random
+import struct
+
+import pytest
+
+from pas import lcm_msgs as M
+
+
+def make_obs(frames=4, rows=100, cols=100, seq=1):
+    o = M.types.observation_t()
+    o.utime, o.seq, o.schema_version, o.episode_id, o.kinematics = 1_700_000_000_000_000, seq, 1, 3, 1
+    o.x, o.y, o.theta, o.vx, o.vy, o.v, o.omega = 1.0, -2.0, 0.5, 0.1, 0.2, 0.3, 0.4
+    o.goal_x, o.goal_y, o.time_step, o.resolution = 0.0, 0.0, 0.25, 0.1
+    o.num_frames, o.rows, o.cols = frames, rows, cols
+    o.num_cells = frames * rows * cols
+    o.grid = bytes(i % 3 for i in range(o.num_cells))
+    return o
+
+
+def make_cmd(seq=5):
+    c = M.types.velocity_cmd_t()
+    c.utime, c.seq, c.schema_version, c.kinematics = 1_700_000_000_000_000, seq, 1, 0
+    c.vx, c.vy, c.obs_seq, c.obs_utime, c.episode_id, c.inference_ms = 0.5, -0.25, 4, 123, 1, 2.5
+    return c
+
+
+def make_hb():
+    h = M.types.heartbeat_t()
+    h.utime, h.seq, h.schema_version, h.state, h.kinematics = 10, 1, 1, 2, 0
+    h.model_sha256 = bytes(range(32))
+    h.answered, h.latency_p50_ms, h.latency_p99_ms, h.latency_max_ms = 7, 1.0, 2.0, 3.0
+    return h
+
+
+def test_observation_round_trip():
+    o = make_obs()
+    d = M.decode_observation(o.encode())
+    for f in o.__slots__:
+        assert getattr(d, f) == getattr(o, f), f
+    assert M.decode_any(o.encode())[0] == "observation_t"
+
+
+def test_command_and_heartbeat_round_trip():
+    c, h = make_cmd(), make_hb()
+    dc, dh = M.decode_velocity_cmd(c.encode()), M.decode_heartbeat(h.encode())
+    assert (dc.vx, dc.vy, dc.obs_seq, dc.obs_utime) == (0.5, -0.25, 4, 123)
+    assert dh.model_sha256 == bytes(range(32)) and dh.state == 2
+
+
+@pytest.mark.parametrize("cut", [0, 4, 7, 8, 60, 140, 141, 40140])
+def test_truncated_observation_rejected(cut):
+    data = make_obs().encode()[:cut]
+    with pytest.raises(M.MessageRejected) as e:
+        M.decode_observation(data)
+    assert e.value.reason in ("truncated", "bad_size")
+
+
+def test_trailing_bytes_rejected():
+    with pytest.raises(M.MessageRejected, match="bad_size"):
+        M.decode_observation(make_obs().encode() + b"\0")
+    with pytest.raises(M.MessageRejected, match="bad_size"):
+        M.decode_velocity_cmd(make_cmd().encode() + b"\0")
+    with pytest.raises(M.MessageRejected, match="bad_size"):
+        M.decode_velocity_cmd(make_cmd().encode()[:-1])
+
+
+def test_wrong_type_rejected():
+    with pytest.raises(M.MessageRejected, match="wrong_type"):
+        M.decode_velocity_cmd(make_obs().encode())
+    with pytest.raises(M.MessageRejected, match="wrong_type"):
+        M.decode_observation(make_cmd().encode())
+    with pytest.raises(M.MessageRejected, match="wrong_type"):
+        M.decode_any(b"\x01" * 64)
+    with pytest.raises(M.MessageRejected):
+        M.decode_any(b"abc")
+
+
+@pytest.mark.parametrize("n", [2**31 - 1, -1, -(2**31), M.MAX_GRID_CELLS + 1, 40001])
+def test_hostile_length_rejected_before_allocation(n):
+    """A 200-byte message claiming n cells is refused from its size alone."""
+    data = bytearray(make_obs(1, 8, 8).encode())
+    header = len(data) - 64
+    struct.pack_into(">i", data, header - 4, n)
+    with pytest.raises(M.MessageRejected) as e:
+        M.decode_observation(bytes(data))
+    assert e.value.reason in ("bad_length", "bad_size")
+
+
+def test_inconsistent_dims_rejected():
+    o = make_obs(1, 8, 8)
+    o.rows = 9
+    with pytest.raises(M.MessageRejected, match="bad_length"):
+        M.decode_observation(o.encode())
+
+
+@pytest.mark.parametrize("field,value", [("x", math.nan), ("goal_y", math.inf), ("vx", -math.inf),
+                                         ("time_step", 0.0), ("resolution", math.nan),
+                                         ("x", 1e9), ("omega", 1e3)])
+def test_non_finite_or_out_of_range_observation_rejected(field, value):
+    o = make_obs(1, 8, 8)
+    setattr(o, field, value)
+    with pytest.raises(M.MessageRejected) as e:
+        M.decode_observation(o.encode())
+    assert e.value.reason in ("non_finite", "out_of_range")
+
+
+@pytest.mark.parametrize("field,value", [("vx", math.nan), ("omega", math.inf), ("v", 1e6),
+                                         ("inference_ms", math.nan), ("schema_version", 2),
+                                         ("kinematics", 7), ("seq", 0), ("obs_seq", -3)])
+def test_bad_command_rejected(field, value):
+    c = make_cmd()
+    setattr(c, field, value)
+    with pytest.raises(M.MessageRejected):
+        M.decode_velocity_cmd(c.encode())
+
+
+def test_bad_grid_code_rejected():
+    o = make_obs(1, 8, 8)
+    o.grid = bytes([0] * 63 + [7])
+    with pytest.raises(M.MessageRejected, match="out_of_range"):
+        M.decode_observation(o.encode())
+
+
+def test_reject_counter_counts():
+    rc = M.RejectCounter()
+    for data in (b"", make_cmd().encode()[:-2], make_obs().encode()):
+        try:
+            M.decode_velocity_cmd(data)
+        except M.MessageRejected as e:
+            rc.add(e.reason)
+    assert rc.total == 3 and rc.by_reason["wrong_type"] == 1
+
+
+def test_mutation_fuzz_never_escapes():
+    """Random byte flips, cuts and extensions: decoded and valid, or MessageRejected."""
+    rng = random.Random(0)
+    seeds = [make_obs(1, 8, 8).encode(), make_cmd().encode(), make_hb().encode()]
+    decoded = rejected = 0
+    for i in range(6000):
+        data = bytearray(rng.choice(seeds))
+        for _ in range(rng.randint(1, 4)):
+            op = rng.random()
+            if op < 0.6 and data:
+                data[rng.randrange(len(data))] = rng.randrange(256)
+            elif op < 0.8:
+                del data[rng.randrange(len(data) + 1):]
+            else:
+                data += bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
+        try:
+            name, msg = M.decode_any(bytes(data))
+            decoded += 1
+            if name == "velocity_cmd_t":
+                assert all(math.isfinite(getattr(msg, f)) for f in ("vx", "vy", "v", "omega"))
+        except M.MessageRejected:
+            rejected += 1
+    assert rejected > 1000 and decoded + rejected == 6000
