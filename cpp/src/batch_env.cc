@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <exception>
 #include <stdexcept>
 
 namespace pas {
@@ -37,7 +38,19 @@ BatchEnv::BatchEnv(int num_envs, const EnvParams& params, std::uint64_t seed_bas
   seed_stride_ = static_cast<std::uint64_t>(num_envs);
   num_threads_ = std::min(num_threads_, num_envs);
   for (int w = 1; w < num_threads_; ++w) workers_.emplace_back([this, w] { worker_loop(w); });
-  reset(seed_base);
+  try {
+    reset(seed_base);
+  } catch (...) {
+    // The destructor does not run for a throwing constructor: join the workers here, or the
+    // joinable std::threads would call std::terminate.
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    work_cv_.notify_all();
+    for (auto& t : workers_) t.join();
+    throw;
+  }
 }
 
 BatchEnv::~BatchEnv() {
@@ -75,20 +88,26 @@ void BatchEnv::parallel_for(const std::function<void(int, int)>& fn) {
     fn(0, n);
     return;
   }
+  // An exception escaping a worker thread would call std::terminate: every share, the caller's
+  // included, is guarded, and the first exception is rethrown once all shares have finished.
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  const std::function<void(int, int)> guarded = [&](int begin, int end) {
+    try {
+      fn(begin, end);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+    }
+  };
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    task_ = &fn;
+    task_ = &guarded;
     pending_ = num_threads_ - 1;
     ++generation_;
   }
   work_cv_.notify_all();
-  // Exceptions from the caller's share are rethrown only after the workers finish.
-  std::exception_ptr error;
-  try {
-    fn(0, n / num_threads_);
-  } catch (...) {
-    error = std::current_exception();
-  }
+  guarded(0, n / num_threads_);
   std::unique_lock<std::mutex> lock(mutex_);
   done_cv_.wait(lock, [&] { return pending_ == 0; });
   if (error) std::rethrow_exception(error);

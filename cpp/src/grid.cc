@@ -104,16 +104,19 @@ void GridBuilder::update_beams(double heading) const {
 
 void GridBuilder::paint_disk(const Vec2& center, double heading, const Circle& disk,
                              std::uint8_t code, std::uint8_t* out) const {
-  if (!(disk.radius > 0.0) || !disk.center.allFinite()) return;
+  if (!(disk.radius > 0.0) || !std::isfinite(disk.radius) || !disk.center.allFinite()) return;
   const Vec2 c = to_grid_frame(center, heading, disk.center);
   const int n = grid_.size;
   const double res = grid_.resolution, half = 0.5 * n * res, r2 = disk.radius * disk.radius;
-  // Cell index range covering the disk, clipped to the window.
+  // Cell index range covering the disk, clipped to the window. Clipped in double before the
+  // conversion to int: a huge disk (or an inf - inf = NaN from a huge grid) must not overflow it.
   const auto lo = [&](double v) {
-    return std::max(0, static_cast<int>(std::floor((v - disk.radius + half) / res - 0.5)));
+    const double k = std::floor((v - disk.radius + half) / res - 0.5);
+    return !(k > 0.0) ? 0 : (k >= n - 1 ? n - 1 : static_cast<int>(k));
   };
   const auto hi = [&](double v) {
-    return std::min(n - 1, static_cast<int>(std::ceil((v + disk.radius + half) / res - 0.5)));
+    const double k = std::ceil((v + disk.radius + half) / res - 0.5);
+    return !(k < n - 1) ? n - 1 : (k <= 0.0 ? 0 : static_cast<int>(k));
   };
   if (!std::isfinite(c.x()) || !std::isfinite(c.y())) return;
   if (c.x() + disk.radius < -half || c.x() - disk.radius > half) return;
@@ -121,10 +124,22 @@ void GridBuilder::paint_disk(const Vec2& center, double heading, const Circle& d
   const int j0 = lo(c.x()), j1 = hi(c.x()), i0 = lo(c.y()), i1 = hi(c.y());
   for (int i = i0; i <= i1; ++i) {
     const double dy = -half + res * (i + 0.5) - c.y();
-    for (int j = j0; j <= j1; ++j) {
+    const double rest = r2 - dy * dy;
+    if (!(rest > 0.0)) continue;
+    // The row's span from the chord, then corrected cell by cell with the exact test
+    // (dx^2 + dy^2 < r^2), so the result is the same as testing every cell.
+    const auto inside = [&](int j) {
       const double dx = -half + res * (j + 0.5) - c.x();
-      if (dx * dx + dy * dy < r2) out[i * n + j] = code;
-    }
+      return dx * dx + dy * dy < r2;
+    };
+    const double w = std::sqrt(rest);
+    int a = static_cast<int>(std::max<double>(j0, std::min<double>(j1, std::ceil((c.x() - w + half) / res - 0.5))));
+    int b = static_cast<int>(std::max<double>(j0, std::min<double>(j1, std::floor((c.x() + w + half) / res - 0.5))));
+    while (a > j0 && inside(a - 1)) --a;
+    while (a <= b && !inside(a)) ++a;
+    while (b < j1 && inside(b + 1)) ++b;
+    while (b >= a && !inside(b)) --b;
+    if (a <= b) std::memset(out + i * n + a, code, static_cast<std::size_t>(b - a + 1));
   }
 }
 
@@ -137,6 +152,10 @@ void GridBuilder::ground_truth(const Vec2& center, double heading, const Circle*
 void GridBuilder::observation_from_scan(const Vec2& center, double heading, const float* ranges,
                                         const Circle* detections, int num_detections,
                                         std::uint8_t* out) const {
+  if (!center.allFinite() || !std::isfinite(heading)) {  // no pose: nothing is known
+    std::memset(out, kUnknown, grid_.num_cells());
+    return;
+  }
   update_beams(heading);
   // Start from "everything in the field of view is free", then take back, beam by beam, the
   // cells a beam did not see. Only beams that stop short of fov_radius cost anything.
@@ -147,18 +166,36 @@ void GridBuilder::observation_from_scan(const Vec2& center, double heading, cons
   const float horizon = static_cast<float>(grid_.fov_radius);
   const std::int32_t* start = beam_start_.data();
   const CellRef* cells = cells_by_beam_.data();
+  const float inf = std::numeric_limits<float>::infinity();
+  const bool inf_sees_all = rmax >= horizon;
+  // Pass 1 (vectorisable): which beams see their whole sector up to fov_radius.
+  done_.resize(nb);
+  std::uint8_t* done = done_.data();
   for (int k = 0; k < nb; ++k) {
+    const float r = ranges[k];
+    done[k] = static_cast<std::uint8_t>((r >= horizon) & ((r <= rmax) | ((r == inf) & inf_sees_all)));
+  }
+  // Pass 2: take back the cells of the other beams that they did not see (eight beams are
+  // skipped at once when all of them are done).
+  constexpr std::uint64_t kAllDone = 0x0101010101010101ULL;
+  for (int k = 0; k < nb; ++k) {
+    if ((k & 7) == 0 && k + 8 <= nb) {
+      std::uint64_t eight;
+      std::memcpy(&eight, done + k, 8);
+      if (eight == kAllDone) {
+        k += 7;
+        continue;
+      }
+    }
+    if (done[k]) continue;
     const float r = ranges[k];
     // REP-117: a valid reading sees up to r; +inf sees up to range_max inclusive; NaN, -inf and
     // readings outside [range_min, range_max] see nothing.
-    float reach;
-    if (r >= rmin && r <= rmax) reach = r;
-    else if (r == std::numeric_limits<float>::infinity()) reach = rmax >= horizon ? horizon : -1.0f;
-    else reach = -1.0f;
-    if (reach >= horizon) continue;
-    const bool up_to_range_max = r == std::numeric_limits<float>::infinity();
+    const bool valid = r >= rmin && r <= rmax;  // false for NaN
+    const bool to_max = r == inf;
     for (std::int32_t c = start[k]; c < start[k + 1]; ++c) {
-      const bool seen = up_to_range_max ? cells[c].dist <= rmax : cells[c].dist < reach;
+      const float d = cells[c].dist;
+      const bool seen = valid ? d < r : (to_max && d <= rmax);
       if (!seen) out[cells[c].index] = kUnknown;
     }
   }
@@ -170,6 +207,10 @@ void GridBuilder::observation_analytic(const Vec2& center, double heading, const
                                        int num_disks, std::uint8_t* out,
                                        std::uint8_t* detected) const {
   std::memset(out, kUnknown, grid_.num_cells());
+  if (!center.allFinite() || !std::isfinite(heading)) {  // no pose: nothing is known
+    if (detected) std::fill(detected, detected + num_disks, std::uint8_t{0});
+    return;
+  }
   update_beams(heading);
   thread_local std::vector<double> cx, cy, r2;
   cx.resize(num_disks);

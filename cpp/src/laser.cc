@@ -40,6 +40,9 @@ void LaserParams::validate() const {
   require(num_beams >= 1 && num_beams <= 1 << 20, "laser.num_beams", "in [1, 2^20]", num_beams);
   require(std::isfinite(fov) && fov > 0.0 && fov <= kTwoPi + 1e-9, "laser.fov", "in (0, 2*pi]",
           fov);
+  // A partial field of view puts beams on both edges, so it needs two (one has no spacing).
+  require(fov >= kTwoPi - 1e-12 || num_beams >= 2, "laser.num_beams",
+          ">= 2 for a partial field of view (fov < 2*pi)", num_beams);
   require(std::isfinite(range_min) && range_min >= 0.0, "laser.range_min", ">= 0", range_min);
   require(std::isfinite(range_max) && range_max > range_min, "laser.range_max", "> range_min",
           range_max);
@@ -66,6 +69,11 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
   const double rmax = params_.range_max;
   std::fill(ranges, ranges + n, inf);
   if (hit_ids) std::fill(hit_ids, hit_ids + n, std::int16_t{-1});
+  if (!origin.allFinite() || !std::isfinite(heading)) {
+    // No pose, no scan: every beam unknown (REP-117 NaN).
+    std::fill(ranges, ranges + n, std::numeric_limits<float>::quiet_NaN());
+    return;
+  }
 
   const double ch = std::cos(heading), sh = std::sin(heading);
   const double a0 = params_.angle_min(), inc = params_.angle_increment();
@@ -78,7 +86,7 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
     const double cy = -sh * dw.x() + ch * dw.y();
     const double r = disks[i].radius;
     const double d2 = cx * cx + cy * cy;
-    if (r <= 0.0) continue;
+    if (!(r > 0.0) || !std::isfinite(d2)) continue;  // no disk, or a corrupt or absurdly far one
     if (d2 <= r * r) {
       // Sensor inside the disk: every beam is blocked at once.
       std::fill(ranges, ranges + n, 0.0f);

@@ -85,6 +85,7 @@ class GridBuilder {
   mutable std::vector<std::int32_t> beam_start_;
   mutable std::vector<CellRef> cells_by_beam_;
   mutable std::vector<std::uint8_t> free_template_;
+  mutable std::vector<std::uint8_t> done_;  // per beam: sees its whole sector (scratch)
   mutable double cached_heading_;
   mutable bool cache_valid_ = false;
 };
