@@ -3,6 +3,8 @@
 Figures (medians over repeats, one thread unless named):
   env_steps_per_s          paper scenario, 16 envs in one batched call, laser + both grids +
                            the 4-frame stack, random actions (core call only, no Python per env)
+  env_steps_per_cpu_s      the same per second of this thread's CPU time: one core's
+                           throughput even when other processes share the machine
   env_steps_per_s_2threads the same with two worker threads
   env_steps_per_s_analytic the same with the exact analytic-shadow observation grid
   orca_agent_steps_per_s   1000-agent ORCA crowd (float32; RVO2's Circle example scaled to 1000
@@ -31,17 +33,17 @@ from pas.config import EnvConfig
 from pas.envs import _params_of, make_buffers
 
 
-def _median_rate(fn, work: float, repeats: int) -> float:
+def _median_rate(fn, work: float, repeats: int, clock=time.perf_counter) -> float:
     rates = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        rates.append(work / (time.perf_counter() - t0))
+        rates.append(work / (clock() - t0))
     return statistics.median(rates)
 
 
 def bench_env(steps: int, repeats: int, threads: int = 1, source: str = "scan",
-              num_envs: int = 16) -> float:
+              num_envs: int = 16, clock=time.perf_counter) -> float:
     cfg = EnvConfig(grid_source=source)
     env = _core.BatchEnv(num_envs, _params_of(cfg), 2000, threads)
     env.set_buffers(make_buffers(num_envs, cfg), "uint8")
@@ -53,7 +55,7 @@ def bench_env(steps: int, repeats: int, threads: int = 1, source: str = "scan",
             env.step(actions[t % 64])
 
     run()  # warm-up
-    return _median_rate(run, steps * num_envs, repeats)
+    return _median_rate(run, steps * num_envs, repeats, clock)
 
 
 def bench_calls(fn, calls: int, repeats: int) -> float:
@@ -76,6 +78,8 @@ def run_all(quick: bool = False, repeats: int = 5) -> dict:
     n_calls = max(200, int(20000 * s))
     out = {
         "env_steps_per_s": bench_env(int(400 * s), repeats),
+        # CPU time of this (single) thread: what one core does, however busy the machine is.
+        "env_steps_per_cpu_s": bench_env(int(400 * s), repeats, clock=time.thread_time),
         "env_steps_per_s_2threads": bench_env(int(400 * s), repeats, threads=2),
         "env_steps_per_s_analytic": bench_env(int(100 * s), repeats, source="analytic"),
         "orca_agent_step_us": _median(
@@ -109,6 +113,7 @@ def _python_orca(n: int):
 
 TARGETS = {
     "env_steps_per_s": (">=", 65000.0),
+    "env_steps_per_cpu_s": (">=", 65000.0),
     "orca_agent_step_us": ("<=", 0.9),  # 1.5 x RVO2 with LTO (0.6 us)
 }
 
