@@ -173,7 +173,8 @@ void GridBuilder::observation_from_scan(const Vec2& center, double heading, cons
   std::uint8_t* done = done_.data();
   for (int k = 0; k < nb; ++k) {
     const float r = ranges[k];
-    done[k] = static_cast<std::uint8_t>((r >= horizon) & ((r <= rmax) | ((r == inf) & inf_sees_all)));
+    done[k] = static_cast<std::uint8_t>((r >= horizon) & (r >= rmin) &
+                                        ((r <= rmax) | ((r == inf) & inf_sees_all)));
   }
   // Pass 2: take back the cells of the other beams that they did not see (eight beams are
   // skipped at once when all of them are done).

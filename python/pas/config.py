@@ -71,7 +71,8 @@ class ScenarioConfig:
     """The circle-crossing scenario (SPEC section 2). Lengths in m, times in s, angles in rad."""
 
     time_step: float = _f(0.25, "simulation and control period [s]", lo=0, lo_open=True)
-    max_steps: int = _f(200, "episode limit in steps (50 s); reaching it truncates", lo=1)
+    max_steps: int = _f(200, "episode limit in steps (50 s); reaching it truncates", lo=1,
+                        hi=1_000_000)
     num_humans: int = _f(6, "humans in the crowd", lo=0, hi=1000)
     human_radius_min: float = _f(0.3, "human radius ~ U[min, max) [m]", lo=0, lo_open=True)
     human_radius_max: float = _f(0.4, "see human_radius_min [m]", lo=0, lo_open=True)
@@ -298,6 +299,9 @@ def _construct_mapping(loader, node, deep=False):
     seen = {}
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
+        if not isinstance(key, (str, int, float, bool)) and key is not None:
+            raise ConfigError(f"key at line {key_node.start_mark.line + 1} must be a plain "
+                              f"scalar, got {type(key).__name__}")
         if key in seen:
             raise ConfigError(f"duplicate key '{key}' at line {key_node.start_mark.line + 1} "
                               f"(first at line {seen[key]})")
@@ -310,15 +314,19 @@ _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _c
 
 def _read_yaml(path: Path) -> dict:
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
     try:
         data = yaml.load(text, Loader=_StrictLoader)
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -345,7 +353,10 @@ def _coerce(value: Any, typ, f: dataclasses.Field, where: str):
     elif typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
-        out = float(value)
+        try:
+            out = float(value)
+        except OverflowError:
+            raise ConfigError(f"{where}: out of range, got {value!r}") from None
         if not math.isfinite(out):
             raise ConfigError(f"{where}: must be finite, got {value!r}")
     elif typ is str:
@@ -423,6 +434,8 @@ def _parse_override(text: str) -> dict:
         value = yaml.load(raw, Loader=_StrictLoader) if raw.strip() else ""
     except yaml.YAMLError as e:
         raise ConfigError(f"override '{text}': bad value: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"override '{key}': nested too deeply") from None
     out: dict = {}
     node = out
     parts = key.strip().split(".")
