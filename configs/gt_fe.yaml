@@ -1,0 +1,12 @@
+# GT-FE: plain CNN feature extractor on the current ground-truth grid G_t.
+# Paper / upstream hyperparameters (SPEC section 4, upstream notes 4-5): every default lives in
+# python/pas/config.py (12 envs x 30 steps, 5 epochs, 2 minibatches of 6 whole-env sequences,
+# clip 0.2 also on the value, lr 1e-5, 15e6 steps); this file states the method and its inputs.
+method: gt-fe
+model:
+  encoder: cnn
+  grid_input: gt
+  sequence: false
+  channels: [32, 64, 128, 64, 32]
+ppo:
+  total_steps: 15000000

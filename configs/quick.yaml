@@ -1,0 +1,30 @@
+# PaS-VAE in about an hour on this 2-core CPU (the paper preset is configs/pas_vae.yaml: 15e6
+# steps, ~115 h here). Pair it with the GT-VAE of configs/gt_vae_quick.yaml (same channels):
+#   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
+#   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
+# Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
+# measurements).
+method: pas-vae
+model:
+  encoder: vae
+  grid_input: obs
+  sequence: true
+  channels: [8, 16, 32, 32, 16]   # paper 32-64-128-64-32: ~8x cheaper per frame on CPU (SPEC 7)
+ppo:
+  gt_vae: runs/gt_vae_quick/gt_vae.pt
+  total_steps: 800000             # ~1.7 h at the ~130 frames/s measured on the shared 2 cores
+  num_envs: 16                    # paper 12 x 30: more, shorter-correlated data per update
+  num_steps: 32
+  num_minibatches: 4              # 4 envs x 32 steps = 128 frames per gradient step
+  learning_rate: 3.0e-4           # paper 1e-5 suits 15e6 steps; 3e-4 is the usual PPO rate
+  anneal_lr: true                 # linear decay to 0 settles the policy within the short budget
+  clip_vloss: false               # a 0.2 value clip on returns of ~10 slows the critic a lot
+  encoder_epochs: 1               # the big one: the encoder is re-run (and learns from RL + PaS +
+                                  # KL) in the first of the 5 PPO epochs only; the others reuse the
+                                  # latents acted on, so the CNN runs ~5x per frame, not ~17x
+  pas_coef: 0.1                   # paper 1/180: a denser signal for the encoder early on (it is
+                                  # clipped apart from the policy, so it cannot starve its gradient)
+train:
+  torch_threads: 1                # measured: with other jobs on the 2 cores, 2 threads ran 2x slower
+  val_interval: 30                # ~15k steps between validations (paper 400 updates)
+  checkpoint_interval: 10

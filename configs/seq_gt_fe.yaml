@@ -1,0 +1,14 @@
+# Seq-GT-FE: plain CNN on the stack of the last 4 ground-truth grids.
+# Paper / upstream hyperparameters (SPEC section 4, upstream notes 4-5): every default lives in
+# python/pas/config.py (12 envs x 30 steps, 5 epochs, 2 minibatches of 6 whole-env sequences,
+# clip 0.2 also on the value, lr 1e-5, 15e6 steps); this file states the method and its inputs.
+method: seq-gt-fe
+env:
+  gt_frames: 4
+model:
+  encoder: cnn
+  grid_input: gt
+  sequence: true
+  channels: [32, 64, 128, 64, 32]
+ppo:
+  total_steps: 15000000

@@ -1,0 +1,148 @@
+"""The learned-policy contract other parts of pas use (evaluation, rendering, export, inference).
+
+    agent = load_agent("runs/quick_pas_vae")            # or build_agent(cfg) for a random one
+    hidden = agent.initial_state(env.num_envs)
+    obs, _ = env.reset()
+    start = np.ones(env.num_envs, bool)
+    while ...:
+        actions, hidden = agent.act(obs, hidden, start)   # deterministic: latent and action means
+        obs, r, term, trunc, info = env.step(actions)
+        start = term | trunc                              # SAME_STEP autoreset: obs is the new episode
+    estimate = agent.decode(obs)                          # (N, 100, 100) PaS estimate, VAE methods
+
+A run folder holds ``config.yaml`` (the resolved config) and ``best.pt`` / ``latest.pt``; the
+frozen GT-VAE's weights are inside the policy weights (and ``gt_vae.pt`` beside them, referenced
+relatively from the config).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pas.config import Config, ConfigError, load_config
+from pas.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
+from pas.ppo.storage import grid_to_float
+
+__all__ = ["Agent", "build_agent", "load_agent", "resolve_device", "load_gt_vae_weights",
+           "resolve_path", "WEIGHT_FILES"]
+
+WEIGHT_FILES = ("best.pt", "latest.pt")  # load_agent takes the first that exists
+
+
+def resolve_device(name: str = "auto") -> torch.device:
+    """"auto" -> CUDA when present, else CPU."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("device 'cuda' requested but CUDA is not available")
+    return torch.device(name)
+
+
+def resolve_path(path: str, base_dir: str | Path | None) -> Path:
+    """A relative path is looked up beside `base_dir` first (a run folder), then from the cwd."""
+    p = Path(path)
+    if not p.is_absolute() and base_dir is not None and (Path(base_dir) / p).exists():
+        return Path(base_dir) / p
+    return p
+
+
+def load_gt_vae_weights(gt_vae: GTVAE, path: str | Path) -> dict:
+    """Loads a ``pas.pretrain`` checkpoint into `gt_vae`, checking the architecture matches."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"GT-VAE checkpoint {path} not found (train one with "
+                                f"python -m pas.pretrain)")
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ch, lat = tuple(ckpt.get("channels", ())), ckpt.get("latent_dim")
+    if ch != gt_vae.channels or lat != gt_vae.latent_dim:
+        raise ConfigError(f"{path}: GT-VAE has channels {ch} and latent {lat}, the config wants "
+                          f"model.channels {gt_vae.channels} and latent {gt_vae.latent_dim}")
+    gt_vae.load_state_dict(ckpt["model"])
+    gt_vae.eval()
+    return ckpt
+
+
+class Agent:
+    """A learned policy and what it needs to act on ``CrowdVectorEnv`` observations."""
+
+    def __init__(self, config: Config, model: RecurrentActorCritic, device="cpu"):
+        self.config = config
+        self.device = torch.device(device)
+        self.model = model.to(self.device)
+        self.model.eval()
+        self.input_key = "gt" if config.model.grid_input == "gt" else "grid"
+        self.in_channels = input_channels(config)
+
+    def _grid(self, obs: dict) -> torch.Tensor:
+        g = np.asarray(obs[self.input_key])[:, -self.in_channels:]
+        return grid_to_float(torch.as_tensor(np.ascontiguousarray(g), device=self.device))
+
+    def _state(self, obs: dict) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(obs["state"], np.float32), device=self.device)
+
+    def initial_state(self, num_envs: int) -> torch.Tensor:
+        """Zero GRU state (num_envs, rnn_hidden)."""
+        return torch.zeros(num_envs, self.model.rnn_hidden, device=self.device)
+
+    @torch.no_grad()
+    def act(self, obs: dict, hidden: torch.Tensor, episode_start: np.ndarray,
+            deterministic: bool = True) -> tuple[np.ndarray, torch.Tensor]:
+        """Actions (N, 2) float32 desired velocities and the new hidden state.
+
+        episode_start (N,) bool: the observation begins an episode, the hidden state is reset.
+        deterministic: latent mean and action mean (evaluation); false samples both.
+        """
+        self.model.eval()
+        start = torch.as_tensor(np.asarray(episode_start, np.float32), device=self.device)
+        out = self.model.step(self._grid(obs), self._state(obs), hidden.to(self.device), start,
+                              deterministic=deterministic)
+        return out["action"].cpu().numpy().astype(np.float32), out["hidden"]
+
+    @torch.no_grad()
+    def decode(self, obs: dict) -> np.ndarray | None:
+        """The PaS estimate (N, 100, 100) in [0, 1]: latent mean through the frozen GT decoder.
+
+        None for methods without a VAE encoder.
+        """
+        if not self.model.is_gaussian or self.model.gt_vae is None:
+            return None
+        self.model.eval()
+        mu, _ = self.model.encoder(self._grid(obs))
+        return self.model.decode(mu)[:, 0].cpu().numpy().astype(np.float32)
+
+    def on_robot_module(self) -> torch.nn.Module:
+        """The deterministic on-robot computation (see ``OnRobotPolicy``), scriptable."""
+        self.model.eval()
+        return OnRobotPolicy(self.model).eval()
+
+
+def build_agent(cfg: Config, device: str = "cpu", load_gt_vae: bool = True,
+                base_dir: str | Path | None = None) -> Agent:
+    """A randomly initialised agent for ``cfg.method``.
+
+    For the VAE methods the frozen GT-VAE is loaded from ``cfg.ppo.gt_vae`` when that is set
+    (relative paths beside `base_dir` first) and `load_gt_vae` is true; otherwise it stays random.
+    """
+    model = build_model(cfg)
+    if load_gt_vae and model.gt_vae is not None and cfg.ppo.gt_vae:
+        load_gt_vae_weights(model.gt_vae, resolve_path(cfg.ppo.gt_vae, base_dir))
+    return Agent(cfg, model, resolve_device(device))
+
+
+def load_agent(checkpoint_dir: str | Path, device: str = "cpu") -> Agent:
+    """The agent saved in `checkpoint_dir` (``config.yaml`` + ``best.pt``, else ``latest.pt``)."""
+    d = Path(checkpoint_dir)
+    cfg = load_config([d / "config.yaml"])
+    for name in WEIGHT_FILES:
+        if (d / name).is_file():
+            break
+    else:
+        raise FileNotFoundError(f"{d}: no {' or '.join(WEIGHT_FILES)}")
+    dev = resolve_device(device)
+    ckpt = torch.load(d / name, map_location=dev, weights_only=True)
+    model = build_model(cfg)
+    model.load_state_dict(ckpt["model"])
+    return Agent(cfg, model, dev)

@@ -1,0 +1,69 @@
+"""Networks of SPEC section 4: the GT-VAE, the PaS encoder, the plain CNN feature extractors and
+the recurrent actor-critic; ``build_model`` assembles the one a method needs."""
+
+from __future__ import annotations
+
+from pas.config import Config, ConfigError
+from pas.models.encoders import CNNFeatureExtractor, PaSEncoder
+from pas.models.policy import OnRobotPolicy, RecurrentActorCritic
+from pas.models.vae import GTVAE, Decoder, GaussianEncoder, elbo_loss, gaussian_kl
+
+__all__ = ["GTVAE", "Decoder", "GaussianEncoder", "PaSEncoder", "CNNFeatureExtractor",
+           "RecurrentActorCritic", "OnRobotPolicy", "METHOD_MODELS", "build_model",
+           "input_channels", "state_dim", "elbo_loss", "gaussian_kl", "check_method"]
+
+# method -> (model.encoder, model.grid_input, model.sequence) of the paper's table.
+METHOD_MODELS = {
+    "obs-fe": ("cnn", "obs", False),
+    "gt-fe": ("cnn", "gt", False),
+    "seq-obs-fe": ("cnn", "obs", True),
+    "seq-gt-fe": ("cnn", "gt", True),
+    "pas-vae": ("vae", "obs", True),
+    "seq-gt-vae": ("vae", "gt", True),
+}
+
+
+def check_method(cfg: Config) -> None:
+    """Raises ConfigError when the model keys contradict ``method`` or the env cannot feed it."""
+    if cfg.method not in METHOD_MODELS:
+        raise ConfigError(f"method: '{cfg.method}' is model-based, it has no learned policy "
+                          f"(learned methods: {', '.join(METHOD_MODELS)})")
+    want = METHOD_MODELS[cfg.method]
+    got = (cfg.model.encoder, cfg.model.grid_input, cfg.model.sequence)
+    if want != got:
+        raise ConfigError(f"method '{cfg.method}' needs model.encoder/grid_input/sequence = "
+                          f"{want}, the config has {got}")
+    if cfg.model.sequence and cfg.model.grid_input == "gt" and cfg.env.gt_frames < 2:
+        raise ConfigError(f"method '{cfg.method}' stacks ground-truth grids: set env.gt_frames "
+                          f"(e.g. 4), got {cfg.env.gt_frames}")
+    if cfg.model.sequence and cfg.model.grid_input == "obs" and cfg.env.obs_frames < 2:
+        raise ConfigError(f"method '{cfg.method}' stacks observation grids: env.obs_frames must "
+                          f"be > 1, got {cfg.env.obs_frames}")
+
+
+def input_channels(cfg: Config) -> int:
+    """Frames the encoder reads: the stack (T_O or gt_frames) or the current frame only."""
+    if not cfg.model.sequence:
+        return 1
+    return cfg.env.obs_frames if cfg.model.grid_input == "obs" else cfg.env.gt_frames
+
+
+def state_dim(cfg: Config) -> int:
+    return 7 if cfg.env.scenario.kinematics == "unicycle" else 4
+
+
+def build_model(cfg: Config) -> RecurrentActorCritic:
+    """Randomly initialised model for ``cfg.method`` (GT-VAE included, not loaded)."""
+    check_method(cfg)
+    m = cfg.model
+    c_in = input_channels(cfg)
+    if m.encoder == "vae":
+        encoder = PaSEncoder(c_in, m.channels, m.latent_dim)
+        gt_vae = GTVAE(m.channels, m.latent_dim)
+    else:
+        encoder = CNNFeatureExtractor(c_in, m.channels, m.latent_dim)
+        gt_vae = None
+    return RecurrentActorCritic(encoder, state_dim(cfg), state_embed=m.state_embed,
+                                rnn_input=m.rnn_input, rnn_hidden=m.rnn_hidden,
+                                actor_hidden=m.actor_hidden, critic_hidden=m.critic_hidden,
+                                init_log_std=m.init_log_std, gt_vae=gt_vae)

@@ -1,0 +1,241 @@
+"""The recurrent actor-critic of SPEC section 4 (upstream ``PASRNN`` + ``model.Policy``, notes 4.4).
+
+    s^R (N, 4) --Linear 4->16 (no activation)--+
+                                               +-> concat 144 -> Linear 64, ReLU -> GRU(64 -> 128)
+    grid -> encoder -> z (N, 128) -------------+      -> Linear 128 -> 128 (no activation) = f
+    actor   f -> Linear 128, Tanh, Linear 128, Tanh -> Linear 2 = action mean (gain 1)
+    critic  f -> Linear 128, Tanh, Linear 32, Tanh -> Linear 1
+    actions ~ N(mean, exp(log_std)^2), log_std a state-independent parameter (init 0), no squashing
+
+154,325 parameters outside the encoder with the upstream sizes. Orthogonal init (gain sqrt 2, zero
+bias) everywhere as upstream, the action mean with gain 1; the GRU gets orthogonal weights and
+zero biases.
+
+For the VAE encoders z is the reparameterised sample mu + sigma * eps in training, so the RL loss
+reaches the encoder; ``deterministic=True`` uses mu (evaluation, deployment). The noise eps drawn
+while acting is stored and reused in the update, so that the PPO ratio compares the same function
+of the same input (ours; upstream drew fresh noise in the update).
+
+BatchNorm (ours; see docs/learning.md): the encoder always normalises with its running statistics
+(eval mode) when acting and in the PPO passes, the same computation as at deployment where the
+batch is one frame; ``refresh_norm_stats`` updates those statistics with a no-grad pass over each
+rollout. The frozen GT-VAE is in eval mode always, whatever ``train()`` is called with, so its
+statistics never drift.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from pas.models.vae import GTVAE, init_orthogonal
+
+__all__ = ["RecurrentActorCritic", "OnRobotPolicy", "ACTION_DIM"]
+
+ACTION_DIM = 2
+
+
+def _mlp(sizes, act=nn.Tanh) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        layers += [init_orthogonal(nn.Linear(a, b)), act()]
+    return nn.Sequential(*layers)
+
+
+class RecurrentActorCritic(nn.Module):
+    """Encoder + robot-state embedding + GRU + actor / critic heads (+ the frozen GT-VAE).
+
+    encoder: a ``PaSEncoder`` or ``CNNFeatureExtractor`` (``is_gaussian`` tells which).
+    gt_vae: the frozen GT-VAE for the PaS target and the decoded estimate (VAE methods), or None.
+    """
+
+    def __init__(self, encoder: nn.Module, state_dim: int, *, state_embed: int = 16,
+                 rnn_input: int = 64, rnn_hidden: int = 128, actor_hidden: int = 128,
+                 critic_hidden=(128, 32), init_log_std: float = 0.0,
+                 gt_vae: Optional[GTVAE] = None):
+        super().__init__()
+        self.encoder = encoder
+        self.is_gaussian = bool(encoder.is_gaussian)
+        self.in_channels = int(encoder.in_channels)
+        self.latent_dim = int(encoder.latent_dim)
+        self.state_dim = int(state_dim)
+        self.rnn_hidden = int(rnn_hidden)
+        self.state_embed = init_orthogonal(nn.Linear(state_dim, state_embed))
+        self.rnn_in = init_orthogonal(nn.Linear(state_embed + self.latent_dim, rnn_input))
+        self.gru = nn.GRU(rnn_input, rnn_hidden)
+        for name, p in self.gru.named_parameters():
+            if "weight" in name:
+                nn.init.orthogonal_(p)
+            else:
+                nn.init.zeros_(p)
+        self.rnn_out = init_orthogonal(nn.Linear(rnn_hidden, rnn_hidden))
+        self.actor = _mlp([rnn_hidden, actor_hidden, actor_hidden])
+        self.critic = _mlp([rnn_hidden, *critic_hidden])
+        self.critic_linear = init_orthogonal(nn.Linear(critic_hidden[-1], 1))
+        self.action_mean = init_orthogonal(nn.Linear(actor_hidden, ACTION_DIM), gain=1.0)
+        self.log_std = nn.Parameter(torch.full((ACTION_DIM,), float(init_log_std)))
+        self.gt_vae = gt_vae
+        if gt_vae is not None:
+            gt_vae.requires_grad_(False)
+            gt_vae.eval()
+        self.eval()
+
+    # ---- modes ----------------------------------------------------------------------------------
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        if self.gt_vae is not None:
+            self.gt_vae.eval()  # frozen: BatchNorm statistics must never drift
+        return self
+
+    def policy_parameters(self):
+        """Every trainable parameter (the frozen GT-VAE excluded)."""
+        return [p for n, p in self.named_parameters() if not n.startswith("gt_vae.")]
+
+    @torch.no_grad()
+    def refresh_norm_stats(self, grids: torch.Tensor, reset: bool = False) -> None:
+        """Updates the encoder's BatchNorm running statistics from `grids` (M, C, H, W).
+
+        reset: forget the old statistics and take exactly those of this batch (start of training).
+        """
+        bns = [m for m in self.encoder.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
+        saved = [m.momentum for m in bns]
+        for m in bns:
+            if reset:
+                m.reset_running_stats()
+                m.momentum = None  # cumulative average: this batch's statistics
+        self.encoder.train()
+        self.encoder(grids)
+        self.encoder.eval()
+        for m, mom in zip(bns, saved):
+            m.momentum = mom
+
+    # ---- pieces ---------------------------------------------------------------------------------
+
+    def latent(self, grid: torch.Tensor, noise: Optional[torch.Tensor] = None,
+               deterministic: bool = False):
+        """grid (M, C, H, W) -> (z, mu, logvar, noise); CNN encoders give logvar = noise = None."""
+        mu, logvar = self.encoder(grid)
+        if not self.is_gaussian or deterministic:
+            return mu, mu, logvar, None
+        if noise is None:
+            noise = torch.randn_like(mu)
+        return mu + torch.exp(0.5 * logvar) * noise, mu, logvar, noise
+
+    def core(self, z: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
+             episode_start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One step: z (B, L), state (B, S), hidden (B, H), episode_start (B,) -> (f, hidden)."""
+        x = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=1)))
+        h = hidden * (1.0 - episode_start).unsqueeze(1)
+        out, h = self.gru(x.unsqueeze(0), h.unsqueeze(0))
+        return self.rnn_out(out[0]), h[0]
+
+    def heads(self, f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """f (B, H) -> (action mean (B, 2), value (B,))."""
+        return self.action_mean(self.actor(f)), self.critic_linear(self.critic(f)).squeeze(-1)
+
+    def distribution(self, mean: torch.Tensor) -> torch.distributions.Normal:
+        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+
+    # ---- acting and the PPO pass ----------------------------------------------------------------
+
+    def step(self, grid: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
+             episode_start: torch.Tensor, deterministic: bool = False) -> dict:
+        """One acting step for a batch of envs. Returns action, logprob, value, hidden, noise."""
+        z, mu, logvar, noise = self.latent(grid, deterministic=deterministic)
+        f, h = self.core(z, state, hidden, episode_start)
+        mean, value = self.heads(f)
+        if deterministic:
+            action = mean
+        else:
+            action = self.distribution(mean).sample()
+        logprob = self.distribution(mean).log_prob(action).sum(-1)
+        return {"action": action, "logprob": logprob, "value": value, "hidden": h,
+                "noise": noise, "mu": mu, "z": z}
+
+    def value(self, grid, state, hidden, episode_start, noise=None) -> torch.Tensor:
+        """V for one batch of observations (truncation bootstrap)."""
+        z, _, _, _ = self.latent(grid, noise=noise)
+        f, _ = self.core(z, state, hidden, episode_start)
+        return self.critic_linear(self.critic(f)).squeeze(-1)
+
+    def evaluate(self, grid: torch.Tensor, state: torch.Tensor, hidden0: torch.Tensor,
+                 episode_start: torch.Tensor, actions: torch.Tensor,
+                 noise: Optional[torch.Tensor] = None,
+                 latents: Optional[torch.Tensor] = None) -> dict:
+        """Re-runs whole sequences for the PPO loss.
+
+        grid (T, B, C, H, W), state (T, B, S), hidden0 (B, H) the hidden state before step 0,
+        episode_start (T, B) 1 where step t begins an episode (hidden reset before it),
+        actions (T, B, 2), noise (T, B, L) the latent noise drawn while acting (VAE encoders).
+        latents (T, B, L): the latents used while acting; given, the encoder is skipped (no RL
+        gradient reaches it) and z, mu, logvar come back as None.
+        Returns logprob, entropy, value (T, B) and z, mu, logvar (T*B, L) for the auxiliary losses.
+        """
+        T, B = state.shape[:2]
+        if latents is None:
+            flat_noise = None if noise is None else noise.reshape(T * B, -1)
+            z, mu, logvar, _ = self.latent(grid.reshape(T * B, *grid.shape[2:]), noise=flat_noise)
+            zs = z.view(T, B, -1)
+        else:
+            z = mu = logvar = None
+            zs = latents
+        s = state
+        h = hidden0
+        feats = []
+        for t in range(T):
+            f, h = self.core(zs[t], s[t], h, episode_start[t])
+            feats.append(f)
+        mean, value = self.heads(torch.stack(feats).reshape(T * B, -1))
+        dist = self.distribution(mean)
+        logprob = dist.log_prob(actions.reshape(T * B, -1)).sum(-1)
+        entropy = dist.entropy().sum(-1)
+        return {"logprob": logprob.view(T, B), "entropy": entropy.view(T, B),
+                "value": value.view(T, B), "z": z, "mu": mu, "logvar": logvar}
+
+    # ---- the frozen GT-VAE ----------------------------------------------------------------------
+
+    @torch.no_grad()
+    def gt_latent(self, gt: torch.Tensor) -> torch.Tensor:
+        """The PaS target: mean latent of the frozen GT encoder for G_t (M, 1, H, W)."""
+        return self.gt_vae.encoder(gt)[0]
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        """The frozen GT decoder: z (M, L) -> (M, 1, H, W). Differentiable in z."""
+        return self.gt_vae.decoder(z)
+
+
+class OnRobotPolicy(nn.Module):
+    """Exactly the deterministic on-robot computation, for TorchScript export.
+
+    forward(grid (1, T, H, W) float values in {0, 0.5, 1}, state (1, S), hidden (1, rnn_hidden))
+    -> (action (1, 2) desired velocity before the env's / driver's limits, new hidden).
+    The last ``in_channels`` frames of `grid` are used (1 for the single-frame methods). The
+    caller resets `hidden` to zeros at the start of an episode. Shares the agent's parameters and
+    runs in eval mode (BatchNorm with running statistics, latent mean).
+    """
+
+    def __init__(self, model: RecurrentActorCritic):
+        super().__init__()
+        self.in_channels = model.in_channels
+        self.encoder = model.encoder
+        self.state_embed = model.state_embed
+        self.rnn_in = model.rnn_in
+        self.gru = model.gru
+        self.rnn_out = model.rnn_out
+        self.actor = model.actor
+        self.action_mean = model.action_mean
+        self.eval()
+
+    def forward(self, grid: torch.Tensor, state: torch.Tensor,
+                hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        c = self.in_channels
+        x = grid[:, grid.shape[1] - c:]
+        z = self.encoder(x)[0]
+        u = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=1)))
+        out, h = self.gru(u.unsqueeze(0), hidden.unsqueeze(0))
+        action = self.action_mean(self.actor(self.rnn_out(out[0])))
+        return action, h[0]

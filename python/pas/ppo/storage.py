@@ -1,0 +1,74 @@
+"""Rollout storage for recurrent PPO: T steps x N envs, minibatches of whole-env sequences.
+
+Every per-step tensor is (T, N, ...). The hidden state is stored for every step (the GRU state
+*before* the step, before the episode-start reset); the update re-runs each env's whole T-step
+sequence from its stored step-0 state and resets where ``episode_start`` is 1, so back-propagation
+through time spans the rollout exactly as it was acted (ikostrikov's recurrent generator keeps
+the same time order; we loop over steps instead of splitting at episode starts).
+Grids are kept as the env's uint8 codes (value * 2) to keep the rollout small.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator, Optional
+
+import torch
+
+__all__ = ["RolloutStorage", "grid_to_float"]
+
+
+def grid_to_float(x: torch.Tensor) -> torch.Tensor:
+    """uint8 codes (0 free, 1 unknown, 2 occupied) -> float values 0, 0.5, 1; floats unchanged."""
+    if x.dtype == torch.uint8:
+        return x.float().mul_(0.5)
+    return x.float()
+
+
+class RolloutStorage:
+    """Preallocated rollout tensors on `device`.
+
+    grid_shape: (C, H, W) of the encoder input; gt_shape: (1, H, W) when the estimation loss
+    needs G_t, else None; latent_dim: size of the stored latent noise and PaS target (0 for CNN
+    encoders).
+    """
+
+    def __init__(self, num_steps: int, num_envs: int, grid_shape, state_dim: int,
+                 rnn_hidden: int, latent_dim: int = 0, gaussian: bool = False, gt_shape=None,
+                 grid_dtype: torch.dtype = torch.uint8, device: str | torch.device = "cpu"):
+        T, N = num_steps, num_envs
+        z = dict(device=device)
+        self.num_steps, self.num_envs = T, N
+        self.grid = torch.zeros((T, N, *grid_shape), dtype=grid_dtype, **z)
+        self.gt = None if gt_shape is None else torch.zeros((T, N, *gt_shape), dtype=grid_dtype, **z)
+        self.state = torch.zeros((T, N, state_dim), **z)
+        self.hidden = torch.zeros((T, N, rnn_hidden), **z)
+        self.episode_start = torch.zeros((T, N), **z)
+        self.actions = torch.zeros((T, N, 2), **z)
+        self.logprobs = torch.zeros((T, N), **z)
+        self.values = torch.zeros((T, N), **z)
+        self.rewards = torch.zeros((T, N), **z)
+        self.dones = torch.zeros((T, N), **z)
+        self.truncated = torch.zeros((T, N), **z)
+        self.final_values = torch.zeros((T, N), **z)
+        self.latents = torch.zeros((T, N, latent_dim), **z) if latent_dim else None  # z acted on
+        self.noise = torch.zeros((T, N, latent_dim), **z) if gaussian else None
+        self.gt_latent = torch.zeros((T, N, latent_dim), **z) if gaussian else None
+        self.advantages = torch.zeros((T, N), **z)
+        self.returns = torch.zeros((T, N), **z)
+
+    def minibatches(self, num_minibatches: int, generator: Optional[torch.Generator] = None,
+                    skip: tuple = ()) -> Iterator[dict]:
+        """Shuffled env indices split into `num_minibatches` groups; each yields the whole
+        (T, B, ...) sequences of its envs plus ``hidden0`` (B, H), the state before step 0.
+        Fields named in `skip` come back as None (saves copying grids that are not needed)."""
+        N = self.num_envs
+        if N % num_minibatches:
+            raise ValueError(f"num_minibatches ({num_minibatches}) must divide num_envs ({N})")
+        perm = torch.randperm(N, generator=generator).to(self.grid.device)
+        for idx in perm.view(num_minibatches, -1):
+            mb = {"hidden0": self.hidden[0, idx], "env_idx": idx}
+            for name in ("grid", "gt", "state", "episode_start", "actions", "logprobs", "values",
+                         "advantages", "returns", "noise", "gt_latent", "latents"):
+                t = getattr(self, name)
+                mb[name] = None if t is None or name in skip else t[:, idx]
+            yield mb

@@ -1,0 +1,202 @@
+"""GT-VAE pre-training (SPEC section 4, upstream notes 4.7).
+
+    python -m pas.pretrain --config configs/gt_vae.yaml --out runs/gt_vae [--epochs N] [--device auto]
+
+1. Collect ground-truth grids G_t from episodes driven by the ORCA robot that sees every human
+   (``pretrain.driver``; upstream: ORCA too), on three disjoint seed ranges: train / val / test
+   (``pretrain.*_episodes``, ``pretrain.*_seed_base``; upstream 1000 / 100 / 200 episodes).
+   Every step's G_t is kept, from the first observation of an episode to the one before its end.
+2. Train the GT-VAE on single frames with the ELBO (summed squared error / batch + kl_coef * KL),
+   Adam (lr 1e-3, weight decay 1e-5), batch 16, shuffled, last partial batch dropped (upstream).
+3. After every epoch: validation loss (eval mode: BatchNorm running statistics, latent mean),
+   ``gt_vae.pt`` written atomically, TensorBoard scalars, ``reconstructions.png`` (rows of input |
+   reconstruction). At the end: test loss, ``metrics.json``, the resolved ``config.yaml``.
+
+``gt_vae.pt`` (a dict: model state, channels, latent_dim, epoch, val_loss) is what
+``ppo.gt_vae`` points the VAE methods at; the channels must match the policy config's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pas.agent import resolve_device
+from pas.config import Config, ConfigError, atomic_write_bytes, config_to_dict, load_config, save_config
+from pas.envs import CrowdVectorEnv
+from pas.models.vae import GTVAE, elbo_loss
+
+__all__ = ["collect_gt_frames", "evaluate_vae", "main"]
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m pas.pretrain", description=__doc__.split("\n")[0])
+    p.add_argument("--config", required=True, help="YAML of overrides (configs/gt_vae.yaml)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--epochs", type=int, help="override pretrain.epochs")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides")
+    return p.parse_args(argv)
+
+
+def collect_gt_frames(cfg: Config, episodes: int, seed_base: int, num_envs: int = 50) -> torch.Tensor:
+    """G_t codes (M, 1, H, W) uint8 (0 free, 2 occupied) from `episodes` ORCA-driven episodes on
+    seeds seed_base .. seed_base + episodes - 1 (each exactly once)."""
+    n = max(d for d in range(1, min(episodes, num_envs) + 1) if episodes % d == 0)
+    per_env = episodes // n
+    env = CrowdVectorEnv(n, cfg.env, seed_base=seed_base, copy=False)
+    obs, _ = env.reset()
+    orca = config_to_dict(cfg.robot_orca)
+    ground_truth = cfg.pretrain.driver == "gt-orca"
+    count = np.zeros(n, np.int64)
+    frames = []
+    while (count < per_env).any():
+        active = count < per_env
+        frames.append(obs["gt"][active, -1:].copy())
+        obs, _, term, trunc, _ = env.step(env.orca_actions(ground_truth, orca))
+        count += term | trunc
+    env.close()
+    return torch.from_numpy(np.concatenate(frames))
+
+
+@torch.no_grad()
+def evaluate_vae(model: GTVAE, frames: torch.Tensor, kl_coef: float, device,
+                 batch_size: int = 256) -> dict:
+    """Mean per-frame ELBO terms over `frames` (uint8 codes) in eval mode."""
+    model.eval()
+    tot = {"loss": 0.0, "rec": 0.0, "kl": 0.0}
+    for i in range(0, len(frames), batch_size):
+        x = frames[i:i + batch_size].to(device).float() * 0.5
+        recon, mu, logvar = model(x)
+        loss, rec, kl = elbo_loss(recon, x, mu, logvar, kl_coef)
+        for k, v in (("loss", loss), ("rec", rec), ("kl", kl)):
+            tot[k] += float(v) * len(x)
+    return {k: v / len(frames) for k, v in tot.items()}
+
+
+@torch.no_grad()
+def save_reconstructions(model: GTVAE, frames: torch.Tensor, path: Path, device, n: int = 8) -> None:
+    """PNG with n rows: input G_t | reconstruction (eval mode, latent mean)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    model.eval()
+    idx = torch.linspace(0, len(frames) - 1, n).long()
+    x = frames[idx].to(device).float() * 0.5
+    recon = model(x)[0].cpu()
+    fig, ax = plt.subplots(n, 2, figsize=(4, 2 * n))
+    for r in range(n):
+        for c, img in enumerate((x[r, 0].cpu(), recon[r, 0])):
+            ax[r, c].imshow(img.numpy(), origin="lower", cmap="gray_r", vmin=0, vmax=1)
+            ax[r, c].set_xticks([])
+            ax[r, c].set_yticks([])
+    ax[0, 0].set_title("input G_t")
+    ax[0, 1].set_title("reconstruction")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def save_gt_vae(model: GTVAE, path: Path, **meta) -> None:
+    state = model.state_dict()
+    if not all(torch.isfinite(v).all() for v in state.values() if v.is_floating_point()):
+        raise RuntimeError("GT-VAE weights are not finite: checkpoint not written")
+    buf = io.BytesIO()
+    torch.save({"model": state, "channels": list(model.channels), "latent_dim": model.latent_dim,
+                **meta}, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    overrides = list(args.set)
+    if args.epochs is not None:
+        overrides.append(f"pretrain.epochs={args.epochs}")
+    if args.device is not None:
+        overrides.append(f"train.device={args.device}")
+    cfg = load_config([args.config], overrides)
+    pc = cfg.pretrain
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        save_config(cfg, out / "config.yaml")
+    except OSError as e:
+        raise SystemExit(f"pas.pretrain: output folder {out} is not writable: {e.strerror or e}")
+    torch.manual_seed(cfg.train.seed)
+    if cfg.train.torch_threads:
+        torch.set_num_threads(cfg.train.torch_threads)
+    device = resolve_device(cfg.train.device)
+
+    t0 = time.perf_counter()
+    data = {name: collect_gt_frames(cfg, episodes, seed)
+            for name, episodes, seed in (("train", pc.train_episodes, pc.train_seed_base),
+                                         ("val", pc.val_episodes, pc.val_seed_base),
+                                         ("test", pc.test_episodes, pc.test_seed_base))}
+    print(f"pas.pretrain: collected {', '.join(f'{k} {len(v)}' for k, v in data.items())} "
+          f"frames in {time.perf_counter() - t0:.1f} s")
+
+    model = GTVAE(cfg.model.channels, cfg.model.latent_dim).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=pc.learning_rate,
+                                 weight_decay=pc.weight_decay)
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+    writer = SummaryWriter(str(out / "tb"))
+    train = data["train"]
+    steps_per_epoch = len(train) // pc.batch_size  # drop_last, as upstream
+    if steps_per_epoch == 0:
+        raise SystemExit(f"pas.pretrain: {len(train)} training frames < batch {pc.batch_size}")
+    gen = torch.Generator().manual_seed(cfg.train.seed)
+    best_val = math.inf
+    bar = tqdm(range(pc.epochs), unit="epoch", dynamic_ncols=True,
+               mininterval=0.1 if sys.stderr.isatty() else 10.0)
+    for epoch in bar:
+        model.train()
+        perm = torch.randperm(len(train), generator=gen)
+        run = {"loss": 0.0, "rec": 0.0, "kl": 0.0}
+        for b in range(steps_per_epoch):
+            x = train[perm[b * pc.batch_size:(b + 1) * pc.batch_size]].to(device).float() * 0.5
+            recon, mu, logvar = model(x)
+            loss, rec, kl = elbo_loss(recon, x, mu, logvar, pc.kl_coef)
+            if not torch.isfinite(loss):
+                raise SystemExit(f"pas.pretrain: non-finite loss at epoch {epoch + 1}")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            for k, v in (("loss", loss), ("rec", rec), ("kl", kl)):
+                run[k] += v.item() / steps_per_epoch
+        val = evaluate_vae(model, data["val"], pc.kl_coef, device)
+        for k in run:
+            writer.add_scalar(f"train/{k}", run[k], epoch + 1)
+            writer.add_scalar(f"val/{k}", val[k], epoch + 1)
+        best_val = min(best_val, val["loss"])
+        save_gt_vae(model, out / "gt_vae.pt", epoch=epoch + 1, val_loss=val["loss"])
+        save_reconstructions(model, data["val"], out / "reconstructions.png", device)
+        bar.set_postfix(train=f"{run['loss']:.1f}", val=f"{val['loss']:.1f}", refresh=False)
+    bar.close()
+    writer.close()
+    test = evaluate_vae(model, data["test"], pc.kl_coef, device)
+    metrics = {"epochs": pc.epochs, "frames": {k: len(v) for k, v in data.items()},
+               "final_train": run, "val": val, "best_val_loss": best_val, "test": test,
+               "wall_time_s": time.perf_counter() - t0}
+    atomic_write_bytes(out / "metrics.json", json.dumps(metrics, indent=2).encode())
+    print(f"pas.pretrain: val loss {val['loss']:.2f} (reconstruction {val['rec']:.2f}, "
+          f"KL {val['kl']:.1f}), test loss {test['loss']:.2f}; wrote {out / 'gt_vae.pt'}")
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except ConfigError as e:
+        sys.exit(f"pas.pretrain: {e}")
