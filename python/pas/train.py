@@ -52,7 +52,9 @@ PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", 
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m pas.train", description=__doc__.split("\n")[0])
-    p.add_argument("--config", help="YAML of overrides (configs/*.yaml); with --resume the run's "
+    p.add_argument("--config", action="append", default=[],
+                   help="YAML of overrides (configs/*.yaml), repeatable, applied in order; with "
+                   "--resume the run's "
                    "own config.yaml is used instead")
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument("--total-steps", type=int, help="override ppo.total_steps")
@@ -229,7 +231,7 @@ def main(argv=None) -> int:
     if resume:
         cfg = load_config([out / "config.yaml"], overrides)
     elif args.config:
-        cfg = load_config([args.config], overrides)
+        cfg = load_config(args.config, overrides)
     else:
         raise SystemExit("pas.train: --config is required for a new run")
     prepare_out_dir(out)
