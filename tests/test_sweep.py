@@ -206,8 +206,9 @@ def test_presets_have_every_method(preset, tmp_path, capsys, monkeypatch):
     sweep = load_sweep(REPO / "configs" / "sweeps" / f"{preset}.yaml")
     gt_vae, specs = plan_runs(sweep, tmp_path)
     assert sorted({s["method"] for s in specs}) == sorted(METHODS)
-    assert {s["seed"] for s in specs} == {0, 1, 2}
-    assert gt_vae is not None and sum(s["needs_gt_vae"] for s in specs) == 6
+    seeds = {0, 1, 2} if preset == "paper" else {0, 1}
+    assert {s["seed"] for s in specs} == seeds
+    assert gt_vae is not None and sum(s["needs_gt_vae"] for s in specs) == 2 * len(seeds)
     assert {s["eval_episodes"] for s in specs} == {500}
     learned = [s for s in specs if s["learned"]]
     if preset == "paper":
@@ -223,6 +224,7 @@ def test_presets_have_every_method(preset, tmp_path, capsys, monkeypatch):
     for s in learned:
         ppo, want = dict(s["config"]["ppo"]), asdict(quick.ppo)
         ppo.pop("gt_vae"), want.pop("gt_vae")
+        want["total_steps"] = 100_000  # the sweep's budget, the rest is quick.yaml's
         assert ppo == want, s["key"]
         assert s["config"]["train"] == {**asdict(quick.train), "seed": s["seed"]}, s["key"]
         own = load_config([REPO / "configs" / f"{files[s['method']]}.yaml"])
@@ -255,3 +257,10 @@ def test_report_mean_and_se(tmp_path):
     assert float(row["success_rate_se"]) == pytest.approx(0.2 / 3 ** 0.5)
     assert row["nav_time_mean"] == ""
     assert "70.0 ± 11.5" in (tmp_path / "report.md").read_text()
+
+
+def test_runs_are_submitted_seed_major():
+    from pas.sweep import submission_order
+    specs = [{"row": r, "seed": s} for r in ("a", "b", "c") for s in (3, 1)]
+    order = [(x["row"], x["seed"]) for x in submission_order(specs)]
+    assert order == [("a", 3), ("b", 3), ("c", 3), ("a", 1), ("b", 1), ("c", 1)]

@@ -280,7 +280,7 @@ def plot_curves(rows: dict[str, list[dict]]) -> bytes | None:
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (name, per_seed) in enumerate(curves.items()):
         c = colors[i % len(colors)]
-        for j, (seed, cols) in enumerate(per_seed):
+        for j, (_seed, cols) in enumerate(per_seed):
             lab = f"{name} ({len(per_seed)} seeds)" if j == 0 else None
             axes[0].plot(cols["global_step"], cols["success_rate"], color=c, lw=1, alpha=0.8,
                          label=lab)

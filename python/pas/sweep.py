@@ -52,7 +52,8 @@ from typing import Any
 from pas.config import (METHODS, Config, ConfigError, _merge, _parse_override, _read_yaml,
                         atomic_write_bytes, config_hash, config_to_dict, load_config, save_config)
 
-__all__ = ["SweepError", "load_sweep", "plan_runs", "run_one", "pretrain_gt_vae", "main"]
+__all__ = ["SweepError", "load_sweep", "plan_runs", "submission_order", "run_one", "pretrain_gt_vae",
+           "main"]
 
 ORCA_METHODS = ("gt-orca", "obs-orca")
 FAIL_ONCE_ENV = "PAS_SWEEP_FAIL_ONCE"
@@ -130,8 +131,8 @@ def _mapping(v, where):
             if not isinstance(node, dict):
                 raise SweepError(f"{where}.{key}: clashes with another override")
         if isinstance(value, dict):
-            value = _mapping(value, f"{where}.{key}")
-            node[parts[-1]] = _deep_merge(node.get(parts[-1], {}), value)
+            nested = _mapping(value, f"{where}.{key}")
+            node[parts[-1]] = _deep_merge(node.get(parts[-1], {}), nested)
         else:
             node[parts[-1]] = value
     return out
@@ -609,6 +610,14 @@ def pretrain_gt_vae(job: dict) -> dict:
 # ---- the driver ---------------------------------------------------------------------------------
 
 
+def submission_order(specs: list[dict]) -> list[dict]:
+    """Seed-major order: every row's first seed, then every row's second, and so on (rows keep
+    the file's order). A sweep stopped early then has each method at least once rather than
+    some methods with all their seeds and others with none."""
+    rank = {seed: i for i, seed in enumerate(dict.fromkeys(s["seed"] for s in specs))}
+    return sorted(specs, key=lambda s: rank[s["seed"]])
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m pas.sweep", description=__doc__.split("\n")[0])
     p.add_argument("--config", required=True, help="sweep file (configs/sweeps/*.yaml)")
@@ -756,7 +765,7 @@ def main(argv=None) -> int:
                     **opts).remote(gt_job)
             task = ray.remote(run_one)
             refs = {}
-            for s in todo:
+            for s in submission_order(todo):
                 r = s["resources"]
                 ref = task.options(num_cpus=r["num_cpus"], num_gpus=r["num_gpus"],
                                    name=f"pas-{s['key']}", **opts).remote(
