@@ -75,8 +75,16 @@ def prepare_out_dir(out: Path) -> None:
         probe = out / ".write_probe"
         probe.write_bytes(b"ok")
         probe.unlink()
+        # Temporaries of atomic writes (``.NAME.XXXX.tmp``) cut short by a kill: never read,
+        # so they can only pile up. One run owns its folder, so none of them is in flight.
+        stale = sorted(out.glob(".*.tmp"))
+        for p in stale:
+            p.unlink()
     except OSError as e:
         raise SystemExit(f"pas.train: output folder {out} is not writable: {e.strerror or e}")
+    if stale:
+        print(f"pas.train: removed {len(stale)} unfinished temporary file(s) from {out}",
+              file=sys.stderr)
 
 
 def all_finite(state_dict: dict) -> bool:

@@ -127,8 +127,6 @@ def test_resume_logs_each_update_once_fault_test(killed_run):
     assert progress_updates(out) == [1, 2, 3, 4]
 
 
-@pytest.mark.xfail(strict=True, reason="temporaries of checkpoint writes cut by kill -9 stay in "
-                   "the run folder forever (reported; remove .*.tmp at start-up)")
 def test_no_orphan_checkpoint_temporaries_after_resume_fault_test(killed_run):
     out, _ = killed_run
     assert not list(out.glob(".*.tmp"))
