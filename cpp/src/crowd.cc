@@ -84,11 +84,14 @@ void ScenarioParams::validate() const {
   for (auto [name, v] : {std::pair{"scenario.success_reward", success_reward},
                          {"scenario.collision_penalty", collision_penalty},
                          {"scenario.discomfort_penalty_factor", discomfort_penalty_factor},
-                         {"scenario.progress_factor", progress_factor},
-                         {"scenario.spin_penalty", spin_penalty},
-                         {"scenario.back_penalty", back_penalty}}) {
+                         {"scenario.progress_factor", progress_factor}}) {
     require(finite(v), name, "finite", v);
   }
+  // Subtracted from the reward: a negative weight would pay the robot for spinning or reversing.
+  require(finite(spin_penalty) && spin_penalty >= 0, "scenario.spin_penalty", ">= 0",
+          spin_penalty);
+  require(finite(back_penalty) && back_penalty >= 0, "scenario.back_penalty", ">= 0",
+          back_penalty);
   require(finite(discomfort_dist) && discomfort_dist >= 0, "scenario.discomfort_dist", ">= 0",
           discomfort_dist);
 }

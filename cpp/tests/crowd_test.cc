@@ -158,6 +158,12 @@ TEST(CrowdTest, InvalidParametersThrowNamingThem) {
   p = EnvParams{};
   p.grid.resolution = -0.1;
   EXPECT_THROW(CrowdEnv{p}, std::invalid_argument);
+  p = EnvParams{};
+  p.scenario.spin_penalty = -0.1;  // would reward spinning
+  EXPECT_THROW(CrowdEnv{p}, std::invalid_argument);
+  p = EnvParams{};
+  p.scenario.back_penalty = -0.1;
+  EXPECT_THROW(CrowdEnv{p}, std::invalid_argument);
 }
 
 TEST(CrowdTest, NonFiniteActionsAreTreatedAsZero) {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -111,4 +112,18 @@ TEST(LaserTest, InvalidParametersThrow) {
   p = LaserParams{};
   p.range_max = -1;
   EXPECT_THROW(Laser{p}, std::invalid_argument);
+}
+
+TEST(LaserTest, MoreDisksThanHitIdsCanNameThrow) {
+  LaserParams p;
+  p.num_beams = 8;
+  Laser laser(p);
+  std::vector<Circle> disks(32769, Circle{Vec2(50.0, 0.0), 0.1});
+  std::vector<float> r(8);
+  std::vector<std::int16_t> ids(8);
+  EXPECT_THROW(laser.scan(Vec2(0, 0), 0.0, disks.data(), 32769, nullptr, 0, r.data(), ids.data()),
+               std::invalid_argument);
+  // Without ids there is nothing to wrap; with 32768 the last id is 32767.
+  EXPECT_NO_THROW(laser.scan(Vec2(0, 0), 0.0, disks.data(), 32769, nullptr, 0, r.data(), nullptr));
+  EXPECT_NO_THROW(laser.scan(Vec2(0, 0), 0.0, disks.data(), 32768, nullptr, 0, r.data(), ids.data()));
 }

@@ -392,8 +392,6 @@ def _rules():
                     bad.append(type(default)(lo))
             if hi is not None:
                 bad.append(hi + 1 if isinstance(default, int) else hi + 1e-3 * max(1, abs(hi)))
-            if f.name in ("spin_penalty", "back_penalty"):
-                bad = BAD_FLOATS  # the core takes any finite reward weight; config wants >= 0
             if bad:
                 out.append((section, f.name, bad))
     return out
