@@ -105,3 +105,15 @@ def test_non_finite_loss_is_skipped_and_aborts(tmp_path, monkeypatch):
         train.main(["--config", "configs/obs_fe.yaml", "--out", str(out), "--total-steps", "240",
                     "--set", *TRAIN_TINY, "train.max_nonfinite=3"])
     assert not (out / "latest.pt").exists()  # nothing was written from the failed update
+
+
+@pytest.mark.parametrize("module", ["pas.train", "pas.pretrain"])
+def test_repeated_set_keeps_every_override(module):
+    """`--set a=1 --set b=2` and `--set a=1 b=2` both apply a and b (a repeated --set once
+    silently replaced the earlier ones)."""
+    import importlib
+    parse = importlib.import_module(module).parse_args
+    for argv in (["--set", "ppo.learning_rate=1e-4", "--set", "model.init_log_std=-0.5"],
+                 ["--set", "ppo.learning_rate=1e-4", "model.init_log_std=-0.5"]):
+        args = parse(["--config", "c.yaml", "--out", "x", *argv])
+        assert args.set == ["ppo.learning_rate=1e-4", "model.init_log_std=-0.5"]

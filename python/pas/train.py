@@ -60,7 +60,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--total-steps", type=int, help="override ppo.total_steps")
     p.add_argument("--resume", action="store_true", help="continue from OUT/latest.pt")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+    p.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. ppo.learning_rate=3e-4")
     return p.parse_args(argv)
 
