@@ -7,6 +7,7 @@ caught and never written.
 """
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -86,6 +87,34 @@ def test_train_obs_fe(tmp_path):
     assert (out / "best.pt").is_file()
     agent = load_agent(out)
     assert agent.config.method == "obs-fe" and agent.model.gt_vae is None
+
+
+def test_init_from_fine_tunes_a_new_run(tmp_path):
+    base, ft = tmp_path / "base", tmp_path / "ft"
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(base), "--total-steps",
+             "120", "--set", *TRAIN_TINY)
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(ft), "--total-steps",
+             "120", "--init-from", str(base), "--set", *TRAIN_TINY, "ppo.learning_rate=1e-9")
+    assert r.returncode == 0, r.stderr[-2000:]
+    info = json.loads((ft / "init_from.json").read_text())
+    assert info["checkpoint"].endswith("best.pt") and info["update"] == 1
+    # A learning rate of 1e-9: the weights are still the base run's.
+    a = torch.load(base / "best.pt", weights_only=True)["model"]
+    b = torch.load(ft / "latest.pt", weights_only=True)["model"]
+    w = "actor_mean.weight" if "actor_mean.weight" in a else next(k for k in a if "weight" in k)
+    assert torch.allclose(a[w], b[w], atol=1e-6)
+    assert ckpt_counter(ft) == 1  # counters start afresh
+    # Another architecture: refused with a clear message, nothing trained.
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(tmp_path / "bad"),
+             "--total-steps", "120", "--init-from", str(base / "best.pt"), "--set", *TRAIN_TINY,
+             "model.channels=[4,4,8,8,8]")
+    assert r.returncode != 0 and "does not fit this config's model" in r.stderr, r.stderr[-2000:]
+    assert not (tmp_path / "bad" / "latest.pt").exists()
+
+
+def ckpt_counter(run):
+    return int(torch.load(run / "latest.pt", weights_only=True)["update"])
 
 
 def test_unwritable_out_fails_at_start_up(tmp_path):

@@ -21,9 +21,11 @@ from __future__ import annotations
 import argparse
 import collections
 import csv
+import hashlib
 import io
 import json
 import math
+import pickle
 import shutil
 import sys
 import time
@@ -60,6 +62,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--total-steps", type=int, help="override ppo.total_steps")
     p.add_argument("--resume", action="store_true", help="continue from OUT/latest.pt")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
+    p.add_argument("--init-from", metavar="CKPT", help="start a new run from the model weights of "
+                   "this checkpoint (a run folder's best.pt, or a .pt file): fine-tuning; the "
+                   "optimiser, counters and schedule start afresh")
     p.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. ppo.learning_rate=3e-4")
     return p.parse_args(argv)
@@ -85,6 +90,35 @@ def prepare_out_dir(out: Path) -> None:
     if stale:
         print(f"pas.train: removed {len(stale)} unfinished temporary file(s) from {out}",
               file=sys.stderr)
+
+
+def init_weights_from(model, path: Path) -> dict:
+    """Loads the model weights of a checkpoint (``best.pt`` / ``latest.pt`` or a run folder,
+    then its best.pt) into ``model`` for fine-tuning. The frozen GT-VAE must be the one this run
+    was given (``ppo.gt_vae``): a policy matched to another latent space would be meaningless."""
+    if path.is_dir():
+        path = path / "best.pt"
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except (OSError, RuntimeError, pickle.UnpicklingError) as e:
+        raise SystemExit(f"pas.train: --init-from {path}: cannot read: {e}") from None
+    if not isinstance(ckpt, dict) or "model" not in ckpt:
+        raise SystemExit(f"pas.train: --init-from {path}: not a pas.train checkpoint")
+    state = ckpt["model"]
+    own = model.state_dict()
+    for k, v in own.items():
+        if k.startswith("gt_vae.") and k in state and not torch.equal(state[k].to(v.dtype), v):
+            raise SystemExit(f"pas.train: --init-from {path}: its GT-VAE differs from ppo.gt_vae "
+                             f"({k}); give the GT-VAE that policy was trained with")
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()
+        raise SystemExit(f"pas.train: --init-from {path}: does not fit this config's model "
+                         f"({' '.join(first[:3])[:300]})") from None
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return {"checkpoint": str(path), "sha256": digest, "update": int(ckpt.get("update", -1)),
+            "global_step": int(ckpt.get("global_step", -1))}
 
 
 def all_finite(state_dict: dict) -> bool:
@@ -267,6 +301,15 @@ def main(argv=None) -> int:
             (out / ".gt_vae.pt.tmp").replace(out / "gt_vae.pt")
         cfg = replace(cfg, ppo=replace(cfg.ppo, gt_vae="gt_vae.pt"))
         agent.config = cfg
+    init_info = None
+    if args.init_from and resume:
+        print("pas.train: --init-from is ignored with --resume (latest.pt has the weights)",
+              file=sys.stderr)
+    elif args.init_from:
+        init_info = init_weights_from(model, Path(args.init_from))
+        atomic_write_bytes(out / "init_from.json", (json.dumps(init_info, indent=2) + "\n").encode())
+        print(f"pas.train: initial weights from {init_info['checkpoint']} (update "
+              f"{init_info['update']}, step {init_info['global_step']})")
     save_config(cfg, out / "config.yaml")
     agent.device = device
     model.to(device)
@@ -335,7 +378,7 @@ def main(argv=None) -> int:
     obs, _ = envs.reset(seed=env_seed_base)
     hidden = agent.initial_state(N)
     episode_start = torch.ones(N, device=device)
-    if not resume:  # BatchNorm statistics of the very first observations
+    if not resume and init_info is None:  # BatchNorm statistics of the very first observations
         model.refresh_norm_stats(grid_to_float(torch.as_tensor(obs[key][:, -C:], device=device)),
                                  reset=True)
     recent = collections.deque(maxlen=100)  # (code, return, length) of finished episodes
