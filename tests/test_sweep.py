@@ -224,7 +224,7 @@ def test_presets_have_every_method(preset, tmp_path, capsys, monkeypatch):
     for s in learned:
         ppo, want = dict(s["config"]["ppo"]), asdict(quick.ppo)
         ppo.pop("gt_vae"), want.pop("gt_vae")
-        want["total_steps"] = 100_000  # the sweep's budget, the rest is quick.yaml's
+        want["total_steps"] = 80_000  # the sweep's budget, the rest is quick.yaml's
         assert ppo == want, s["key"]
         assert s["config"]["train"] == {**asdict(quick.train), "seed": s["seed"]}, s["key"]
         own = load_config([REPO / "configs" / f"{files[s['method']]}.yaml"])

@@ -1,18 +1,18 @@
-# The paper's grid (all 8 rows) at a budget this 2-core machine runs in about 2 hours: every
+# The paper's grid (all 8 rows) at a budget this 2-core machine runs in about an hour: every
 # learned row is its method's file (inputs, frame stacks) followed by configs/quick.yaml (its PPO
 # schedule and small 8-16-32-32-16 networks), then the method's identity put back where quick.yaml
 # (written for pas-vae) sets it. The VAE rows share one quick GT-VAE, pre-trained once per sweep
 # (configs/gt_vae_quick.yaml, ~10 min) unless --gt-vae names one. 500 test episodes per run.
-# 100k training steps per learned run (about 9 min on one core), 2 seeds: 12 learned runs. That is
-# 1/6 of quick.yaml's 600k steps, so these rows compare methods early in training, not converged.
-# The full quick budget (600k steps x 3 seeds, ~18 runs of ~1 h on one core) is
+# 80k training steps per learned run (about 7 min on one core), 2 seeds: 12 learned runs. That is
+# 1/10 of quick.yaml's 800k steps, so these rows compare methods early in training, not converged.
+# The full quick budget (800k steps x 3 seeds, 18 runs of ~1.2 h on one core) is
 #   python -m pas.sweep --config configs/sweeps/quick.yaml --out runs/sweep_quick_full \
-#       --set budget.total_steps=600000 --set seeds=[0,1,2]
+#       --set budget.total_steps=800000 --set seeds=[0,1,2]
 # and the paper budget is configs/sweeps/paper.yaml (a cluster: docs/sweeps.md).
 name: quick
 seeds: [0, 1]
 budget:
-  total_steps: 100000       # overrides ppo.total_steps of every learned row (lr decays over it)
+  total_steps: 80000        # overrides ppo.total_steps of every learned row (lr decays over it)
   eval_episodes: 500
 eval:
   num_envs: 50
