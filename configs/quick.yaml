@@ -2,6 +2,8 @@
 # steps, ~115 h here). Pair it with the GT-VAE of configs/gt_vae_quick.yaml (same channels):
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
+# The shipped policy (docs/results/pas_vae) adds a 250k-step fine-tuning stage on top of this
+# run: configs/quick_finetune.yaml.
 # Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
 # measurements).
 method: pas-vae

@@ -211,3 +211,23 @@ def test_table_side_by_side(tmp_path):
     assert md.read_text().splitlines()[0] == "| metric | A | B |"
     r = run_cli("pas.table", str(tmp_path / "missing.json"))
     assert r.returncode != 0 and "cannot read" in r.stderr
+
+
+def test_paired_comparison_counts_discordant_episodes(tmp_path):
+    from pas.table import paired_comparison
+    a = {"method": "x", "episodes": 10, "seed_base": 1000, "collision_seeds": [1000, 1001],
+         "timeout_seeds": [1002]}
+    b = {"method": "y", "episodes": 10, "seed_base": 1000, "collision_seeds": [1001, 1003, 1004,
+         1005, 1006, 1007, 1008], "timeout_seeds": []}
+    c = paired_comparison(a, b)
+    assert (c["fail_only_a"], c["fail_only_b"], c["fail_both"]) == (2, 6, 1)
+    assert abs(c["sign_test_p"] - 0.2890625) < 1e-9  # 2 * P(X <= 2), X ~ Bin(8, 1/2) = 2 * 37/256
+    pa, pb = tmp_path / "a.json", tmp_path / "b.json"
+    pa.write_text(json.dumps(a))
+    pb.write_text(json.dumps(b))
+    r = run_cli("pas.table", str(pa), str(pb), "--paired")
+    assert r.returncode == 0, r.stderr
+    assert "| x vs y | 2 | 6 | 1 | 0.289 |" in r.stdout
+    pb.write_text(json.dumps({**b, "episodes": 20}))
+    r = run_cli("pas.table", str(pa), str(pb), "--paired")
+    assert r.returncode != 0 and "different seeds" in r.stderr

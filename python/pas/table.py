@@ -8,6 +8,10 @@ Rows are the metrics of SPEC section 5 (rates in %, times in s, lengths in m, ea
 swept collisions and the image similarity (IS, lower is better) of the raw observation grid and,
 where present, of the decoded estimate. Columns are the result files, named by their method (or
 ``--names``). A metric that no result has is left out; a missing or undefined value shows "–".
+
+``--paired`` adds, for the first result against each other one, a paired comparison on the same
+test seeds: the episodes that fail (collision or timeout) for only one of the two, and the
+two-sided sign test on those (exact binomial, scipy).
 """
 
 from __future__ import annotations
@@ -79,6 +83,39 @@ def format_table(results: Sequence[dict], names: Sequence[str] | None = None) ->
     return "\n".join(lines)
 
 
+def _failed_seeds(result: dict) -> set[int]:
+    return set(result.get("collision_seeds", [])) | set(result.get("timeout_seeds", []))
+
+
+def paired_comparison(a: dict, b: dict) -> dict:
+    """Success of `a` and `b` on the same test seeds, episode by episode: how many fail for `a`
+    only, for `b` only, for both, and the two-sided sign-test p-value of the discordant ones."""
+    for r in (a, b):
+        if "collision_seeds" not in r or "episodes" not in r:
+            raise ValueError(f"{_name(r)}: no per-episode seeds in the result (collision_seeds)")
+    if (a.get("seed_base"), a["episodes"]) != (b.get("seed_base"), b["episodes"]):
+        raise ValueError(f"{_name(a)} and {_name(b)} were evaluated on different seeds "
+                         f"({a.get('seed_base')}+{a['episodes']} vs "
+                         f"{b.get('seed_base')}+{b['episodes']}): no paired comparison")
+    fa, fb = _failed_seeds(a), _failed_seeds(b)
+    only_a, only_b = len(fa - fb), len(fb - fa)
+    from scipy.stats import binomtest
+    n = only_a + only_b
+    p = binomtest(only_b, n, 0.5).pvalue if n else 1.0
+    return {"episodes": int(a["episodes"]), "fail_only_a": only_a, "fail_only_b": only_b,
+            "fail_both": len(fa & fb), "sign_test_p": float(p)}
+
+
+def format_paired(results: Sequence[dict], names: Sequence[str]) -> str:
+    lines = ["| paired on the same seeds | fails only for the first | fails only for the other "
+             "| fails for both | sign test p |", "|---|---:|---:|---:|---:|"]
+    for r, name in zip(results[1:], names[1:]):
+        c = paired_comparison(results[0], r)
+        lines.append(f"| {names[0]} vs {name} | {c['fail_only_a']} | {c['fail_only_b']} | "
+                     f"{c['fail_both']} | {c['sign_test_p']:.3g} |")
+    return "\n".join(lines)
+
+
 def _name(result: dict) -> str:
     name = str(result.get("method", "?"))
     if result.get("checkpoint"):
@@ -92,6 +129,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("results", nargs="+", metavar="RESULT.json")
     p.add_argument("--names", help="comma-separated column names (default: the methods)")
     p.add_argument("--out", metavar="FILE.md", help="write the table there too")
+    p.add_argument("--paired", action="store_true", help="add the paired comparison of the "
+                   "first result with each other one (same seeds: discordant episodes, sign test)")
     args = p.parse_args(argv)
     results = []
     for path in args.results:
@@ -108,6 +147,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if names is not None and len(names) != len(results):
         p.error(f"--names should have {len(results)} entries, got {len(names)}")
     table = format_table(results, names)
+    if args.paired:
+        if len(results) < 2:
+            p.error("--paired needs at least two results")
+        try:
+            table += "\n\n" + format_paired(results, names or [_name(r) for r in results])
+        except ValueError as e:
+            p.error(str(e))
     if args.out:
         from pas.config import atomic_write_bytes
         atomic_write_bytes(args.out, (table + "\n").encode())

@@ -84,11 +84,11 @@ ppo:
   ent_coef: 0.0
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: 0.0003
+  learning_rate: 3.0e-05
   adam_eps: 1.0e-05
   max_grad_norm: 0.5
   norm_adv: true
-  total_steps: 800000
+  total_steps: 250000
   pas_coef: 0.1
   kl_coef: 0.00025
   est_coef: 0.0
