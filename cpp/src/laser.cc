@@ -63,10 +63,9 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
                  const Segment* segments, int num_segments, float* ranges,
                  std::int16_t* hit_ids) const {
   const int n = params_.num_beams;
-  if (hit_ids && num_disks > std::numeric_limits<std::int16_t>::max() + 1) {
-    // Ids 0..32767 fit the int16 output; more would wrap into other disks' ids.
-    require(false, "Laser::scan: number of disks with hit ids", "<= 32768", num_disks);
-  }
+  // Ids 0..32767 fit the int16 output; more would wrap into other disks' ids.
+  require(!hit_ids || num_disks <= std::numeric_limits<std::int16_t>::max() + 1,
+          "Laser::scan: number of disks with hit ids", "<= 32768", num_disks);
   // Ranges are compared in double and stored as float; returns beyond range_max are never
   // stored, so untouched beams keep +inf.
   const float inf = std::numeric_limits<float>::infinity();

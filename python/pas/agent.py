@@ -132,17 +132,21 @@ def build_agent(cfg: Config, device: str = "cpu", load_gt_vae: bool = True,
     return Agent(cfg, model, resolve_device(device))
 
 
+def weights_file(run_dir: str | Path) -> Path:
+    """The weights of a run folder: ``best.pt``, else ``latest.pt``."""
+    d = Path(run_dir)
+    for name in WEIGHT_FILES:
+        if (d / name).is_file():
+            return d / name
+    raise FileNotFoundError(f"{d}: no {' or '.join(WEIGHT_FILES)}")
+
+
 def load_agent(checkpoint_dir: str | Path, device: str = "cpu") -> Agent:
     """The agent saved in `checkpoint_dir` (``config.yaml`` + ``best.pt``, else ``latest.pt``)."""
     d = Path(checkpoint_dir)
     cfg = load_config([d / "config.yaml"])
-    for name in WEIGHT_FILES:
-        if (d / name).is_file():
-            break
-    else:
-        raise FileNotFoundError(f"{d}: no {' or '.join(WEIGHT_FILES)}")
     dev = resolve_device(device)
-    ckpt = torch.load(d / name, map_location=dev, weights_only=True)
+    ckpt = torch.load(weights_file(d), map_location=dev, weights_only=True)
     model = build_model(cfg)
     model.load_state_dict(ckpt["model"])
     return Agent(cfg, model, dev)

@@ -36,7 +36,8 @@ import numpy as np
 import torch
 
 from pas import _core
-from pas.agent import Agent, build_agent, load_gt_vae_weights, resolve_device, resolve_path
+from pas.agent import (Agent, build_agent, load_gt_vae_weights, resolve_device, resolve_path,
+                       weights_file)
 from pas.config import Config, ConfigError, atomic_write_bytes, load_config, save_config
 from pas.envs import CrowdVectorEnv
 from pas.ppo import (RolloutStorage, compute_gae, estimation_loss, kl_loss, normalize_advantages,
@@ -93,11 +94,14 @@ def prepare_out_dir(out: Path) -> None:
 
 
 def init_weights_from(model, path: Path) -> dict:
-    """Loads the model weights of a checkpoint (``best.pt`` / ``latest.pt`` or a run folder,
-    then its best.pt) into ``model`` for fine-tuning. The frozen GT-VAE must be the one this run
+    """Loads the model weights of a checkpoint (a ``.pt`` file, or a run folder: its best.pt,
+    else latest.pt) into ``model`` for fine-tuning. The frozen GT-VAE must be the one this run
     was given (``ppo.gt_vae``): a policy matched to another latent space would be meaningless."""
-    if path.is_dir():
-        path = path / "best.pt"
+    try:
+        if path.is_dir():
+            path = weights_file(path)
+    except FileNotFoundError as e:
+        raise SystemExit(f"pas.train: --init-from {e}") from None
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except (OSError, RuntimeError, pickle.UnpicklingError) as e:
