@@ -209,3 +209,32 @@ def test_load_agent_round_trip(tmp_path):
     b, _ = loaded.act(obs, loaded.initial_state(2), np.ones(2, bool))
     assert np.allclose(a, b, atol=1e-6)
     assert np.allclose(agent.decode(obs), loaded.decode(obs), atol=1e-6)
+
+
+def test_sequence_features_equal_the_step_by_step_recurrence():
+    # The PPO pass runs the GRU over stretches between episode starts; it must compute exactly
+    # what acting computes one step at a time, resets included (at step 0 and mid-sequence).
+    m = _agent().model
+    T, B = 9, 3
+    g = torch.Generator().manual_seed(3)
+    z = torch.randn(T, B, m.latent_dim, generator=g)
+    state = torch.randn(T, B, 4, generator=g)
+    h0 = torch.randn(B, m.rnn_hidden, generator=g)
+    starts = torch.zeros(T, B)
+    starts[0, 1] = starts[3, 0] = starts[3, 2] = starts[7, 1] = 1.0
+    with torch.no_grad():
+        fast = m.sequence_features(z, state, h0, starts)
+        h, slow = h0, []
+        for t in range(T):
+            f, h = m.core(z[t], state[t], h, starts[t])
+            slow.append(f)
+    assert fast.shape == (T, B, m.rnn_out.out_features)
+    assert torch.allclose(fast, torch.stack(slow), atol=1e-5)
+    # No episode start anywhere: one GRU call over the whole sequence, still the same.
+    with torch.no_grad():
+        h, slow = h0, []
+        for t in range(T):
+            f, h = m.core(z[t], state[t], h, torch.zeros(B))
+            slow.append(f)
+        assert torch.allclose(m.sequence_features(z, state, h0, torch.zeros(T, B)),
+                              torch.stack(slow), atol=1e-5)

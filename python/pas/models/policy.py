@@ -133,6 +133,27 @@ class RecurrentActorCritic(nn.Module):
         out, h = self.gru(x.unsqueeze(0), h.unsqueeze(0))
         return self.rnn_out(out[0]), h[0]
 
+    def sequence_features(self, z: torch.Tensor, state: torch.Tensor, hidden0: torch.Tensor,
+                          episode_start: torch.Tensor) -> torch.Tensor:
+        """``core`` over whole sequences: z (T, B, L), state (T, B, S) -> f (T, B, H).
+
+        The same function as calling ``core`` once per step, computed faster: the layers before
+        and after the GRU run on all T x B frames at once, and the GRU runs over each stretch
+        between two steps where some env starts an episode in one call (the state is zeroed
+        for the envs that start one there). A 32-step rollout has only a few such steps.
+        """
+        T, B = state.shape[:2]
+        x = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=2)))
+        inner = (torch.nonzero(episode_start[1:].any(dim=1)).flatten() + 1).tolist()
+        starts = [0, *inner, T]
+        h = hidden0.unsqueeze(0)
+        outs = []
+        for a, b in zip(starts[:-1], starts[1:]):
+            h = h * (1.0 - episode_start[a]).view(1, B, 1)
+            out, h = self.gru(x[a:b], h)
+            outs.append(out)
+        return self.rnn_out(torch.cat(outs))
+
     def heads(self, f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """f (B, H) -> (action mean (B, 2), value (B,))."""
         return self.action_mean(self.actor(f)), self.critic_linear(self.critic(f)).squeeze(-1)
@@ -183,13 +204,8 @@ class RecurrentActorCritic(nn.Module):
         else:
             z = mu = logvar = None
             zs = latents
-        s = state
-        h = hidden0
-        feats = []
-        for t in range(T):
-            f, h = self.core(zs[t], s[t], h, episode_start[t])
-            feats.append(f)
-        mean, value = self.heads(torch.stack(feats).reshape(T * B, -1))
+        feats = self.sequence_features(zs, state, hidden0, episode_start)
+        mean, value = self.heads(feats.reshape(T * B, -1))
         dist = self.distribution(mean)
         logprob = dist.log_prob(actions.reshape(T * B, -1)).sum(-1)
         entropy = dist.entropy().sum(-1)
