@@ -206,6 +206,9 @@ class PPOConfig:
                              "and auxiliary losses train it; the other epochs reuse the latents "
                              "drawn while acting (encoder untouched, ~4x cheaper on CPU); "
                              "0 = every epoch (paper)", lo=0)
+    norm_refresh_stride: int = _f(1, "the encoder's BatchNorm statistics are refreshed after "
+                                  "each update from every k-th rollout step of every env "
+                                  "(1 = the whole rollout)", lo=1)
     gt_vae: str = _f("", "GT-VAE checkpoint file (required by the vae encoder); relative paths "
                      "are looked up beside the run's config.yaml first, then from the cwd")
     anneal_lr: bool = _f(False, "decay the learning rate linearly to 0 over total_steps "
