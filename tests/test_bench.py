@@ -14,6 +14,15 @@ def test_bench_json_smoke():
         assert res[key] > 0
 
 
+def test_bench_learning_pieces():
+    from pas.bench import run_learning
+    res = run_learning(quick=True, repeats=1)
+    assert set(res) >= {"learn_act_step_ms", "learn_minibatch_encoder_ms",
+                        "learn_minibatch_latents_ms", "learn_minibatch_steploop_ms",
+                        "learn_norm_refresh_ms", "learn_norm_refresh_stride4_ms"}
+    assert all(v > 0 for v in res.values())
+
+
 def test_bench_rejects_bad_arguments():
     out = subprocess.run([sys.executable, "-m", "pas.bench", "--repeats", "0"],
                          capture_output=True, text=True)

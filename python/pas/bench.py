@@ -14,6 +14,17 @@ Figures (medians over repeats, one thread unless named):
   laser_scans_per_s        1440-beam scans against 6 humans (C++ loop)
   observation_grid_us      O_t from a scan + detections (C++ loop)
   ground_truth_grid_us     G_t (C++ loop)
+
+With ``--learning``, the pieces of one PPO update of the quick PaS-VAE preset (8-16-32-32-16
+channels, 16 envs x 32 steps, 128-frame minibatches of 4 whole env sequences, one torch thread,
+random inputs), milliseconds:
+  learn_act_step_ms              one acting step of the 16 envs (encoder, GRU, heads; no grad)
+  learn_minibatch_encoder_ms     forward + backward of a minibatch through encoder, GRU, heads
+  learn_minibatch_latents_ms     the same reusing the stored latents (the epochs that skip the
+                                 encoder): the GRU over stretches between episode starts
+  learn_minibatch_steploop_ms    the same with the GRU stepped frame by frame (the old pass)
+  learn_gt_latents_ms            the frozen GT encoder over the rollout's 512 G_t (PaS targets)
+  learn_norm_refresh_ms / _stride4_ms  the BatchNorm refresh over all 512 frames / over 128
 """
 
 from __future__ import annotations
@@ -101,6 +112,79 @@ def run_all(quick: bool = False, repeats: int = 5) -> dict:
     return out
 
 
+def run_learning(quick: bool = False, repeats: int = 5) -> dict:
+    import torch
+
+    from pas.config import load_config
+    from pas.models import build_model
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        cfg = load_config(overrides=["method=pas-vae", "model.encoder=vae", "model.grid_input=obs",
+                                     "model.sequence=true", "model.channels=[8,16,32,32,16]"])
+        torch.manual_seed(0)
+        m = build_model(cfg)
+        N, T, B, C, g = 16, 32, 4, 4, cfg.env.grid.size
+        if quick:
+            T = 8
+        codes = torch.randint(0, 3, (T, N, C, g, g), dtype=torch.uint8)
+        grids = codes.float() / 2
+        state, hidden0 = torch.randn(T, B, 4), torch.zeros(B, m.rnn_hidden)
+        starts = torch.zeros(T, B)
+        starts[T // 3, 0] = starts[2 * T // 3, 2] = 1.0  # two episode starts, as in a rollout
+        actions, noise = torch.randn(T, B, 2), torch.randn(T, B, m.latent_dim)
+        latents = torch.randn(T, B, m.latent_dim)
+        mb = grids[:, :B]
+
+        def act():
+            with torch.no_grad():
+                m.step(grids[0], torch.randn(N, 4), torch.zeros(N, m.rnn_hidden), torch.zeros(N))
+
+        def minibatch(grid, lat):
+            ev = m.evaluate(grid, state, hidden0, starts, actions, noise, latents=lat)
+            loss = ev["logprob"].mean() + ev["value"].mean()
+            if ev["z"] is not None:
+                loss = loss + ev["z"].pow(2).mean()
+            m.zero_grad(set_to_none=True)
+            loss.backward()
+
+        def steploop():
+            h, feats = hidden0, []
+            for t in range(T):
+                f, h = m.core(latents[t], state[t], h, starts[t])
+                feats.append(f)
+            mean, value = m.heads(torch.stack(feats).reshape(T * B, -1))
+            logp = m.distribution(mean).log_prob(actions.reshape(T * B, -1)).sum(-1)
+            m.zero_grad(set_to_none=True)
+            (logp.mean() + value.mean()).backward()
+
+        gts = grids[:, :, -1:].reshape(T * N, 1, g, g)
+        flat = grids.reshape(T * N, C, g, g)
+
+        def timed(fn, calls):
+            def run():
+                t0 = time.perf_counter()
+                for _ in range(calls):
+                    fn()
+                return (time.perf_counter() - t0) / calls * 1e3
+            return _median(run, repeats)
+
+        calls = 2 if quick else 5
+        return {
+            "learn_act_step_ms": timed(act, 4 * calls),
+            "learn_minibatch_encoder_ms": timed(lambda: minibatch(mb, None), calls),
+            "learn_minibatch_latents_ms": timed(lambda: minibatch(None, latents), calls),
+            "learn_minibatch_steploop_ms": timed(steploop, calls),
+            "learn_gt_latents_ms": timed(lambda: [m.gt_latent(c) for c in gts.split(128)], 1),
+            "learn_norm_refresh_ms": timed(lambda: m.refresh_norm_stats(flat), 1),
+            "learn_norm_refresh_stride4_ms": timed(
+                lambda: m.refresh_norm_stats(grids[::4].reshape(-1, C, g, g)), 1),
+        }
+    finally:
+        torch.set_num_threads(threads)
+
+
 def _python_orca(n: int):
     """The paper's 6-human crowd through pas.orca, as a Python-RVO2 user would drive it."""
     sim = orca.Simulator(0.25, 10.0, 5, 5.0, 5.0, 0.46, 1.0)
@@ -124,10 +208,14 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats per figure (median)")
     ap.add_argument("--quick", action="store_true", help="fewer iterations (smoke test)")
+    ap.add_argument("--learning", action="store_true",
+                    help="also time the pieces of a quick-preset PPO update (torch, 1 thread)")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     res = run_all(args.quick, args.repeats)
+    if args.learning:
+        res.update(run_learning(args.quick, args.repeats))
     if args.json:
         print(json.dumps(res))
         return 0
