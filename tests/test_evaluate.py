@@ -172,7 +172,8 @@ def test_cli_checkpoint_with_a_random_agent(tmp_path):
     torch.save({"model": agent.model.state_dict()}, run / "best.pt")
     out = tmp_path / "test.json"
     r = run_cli("pas.evaluate", "--checkpoint", str(run), "--episodes", "3", "--num-envs", "3",
-                "--set", "env.scenario.max_steps=15", "--device", "cpu", "--out", str(out))
+                "--set", "env.scenario.max_steps=15", "--device", "cpu", "--threads", "1",
+                "--out", str(out))
     assert r.returncode == 0, r.stderr
     res = json.loads(out.read_text())
     assert res["method"] == "pas-vae" and res["checkpoint"] == str(run)

@@ -269,6 +269,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.json", help="result JSON")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"),
                    help="torch device for --checkpoint (default train.device)")
+    p.add_argument("--threads", type=_positive_int, metavar="N",
+                   help="torch threads for --checkpoint (default: all cores; give 1 when other "
+                        "jobs share the machine: two 2-thread evaluations on 2 cores ran 5x "
+                        "slower than two 1-thread ones)")
     p.add_argument("--no-is", action="store_true", help="skip the image similarity")
     p.add_argument("--is-stride", type=_positive_int, default=1, metavar="K",
                    help="IS on every K-th step of each episode (default 1: every step)")
@@ -342,6 +346,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise SystemExit(f"error: --checkpoint {args.checkpoint}: not a folder")
             base = load_config(args.config, overrides)  # validates files and --set first
             device = args.device or base.train.device
+            if args.threads:
+                import torch
+                torch.set_num_threads(args.threads)
             agent = load_checkpoint_agent(args.checkpoint, device)
             cfg = load_config(args.config, overrides, base=agent.config)
         else:
