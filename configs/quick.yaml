@@ -2,8 +2,9 @@
 # steps, ~115 h here). Pair it with the GT-VAE of configs/gt_vae_quick.yaml (same channels):
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
-# The shipped policy (docs/results/pas_vae) adds a 250k-step fine-tuning stage on top of this
-# run: configs/quick_finetune.yaml.
+# One run of this file is ~63 min here; at that budget its policies do not yet reach obs-orca
+# (docs/learning.md, "Third round"). The shipped policy (docs/results/pas_vae) is an earlier
+# 800k-step run of this preset plus a 250k-step fine-tuning stage, configs/quick_finetune.yaml.
 # Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
 # measurements).
 method: pas-vae
@@ -14,7 +15,7 @@ model:
   channels: [8, 16, 32, 32, 16]   # paper 32-64-128-64-32: ~8x cheaper per frame on CPU (SPEC 7)
 ppo:
   gt_vae: runs/gt_vae_quick/gt_vae.pt
-  total_steps: 800000             # ~1.7 h at the ~130 frames/s measured on the shared 2 cores
+  total_steps: 1000000            # ~1 h at the ~290 frames/s of one core here (docs/learning.md)
   num_envs: 16                    # paper 12 x 30: more, shorter-correlated data per update
   num_steps: 32
   num_minibatches: 4              # 4 envs x 32 steps = 128 frames per gradient step
@@ -24,6 +25,8 @@ ppo:
   encoder_epochs: 1               # the big one: the encoder is re-run (and learns from RL + PaS +
                                   # KL) in the first of the 5 PPO epochs only; the others reuse the
                                   # latents acted on, so the CNN runs ~5x per frame, not ~17x
+  norm_refresh_stride: 4          # BatchNorm statistics from a quarter of the rollout: as good an
+                                  # estimate, 0.2 s less per update
   pas_coef: 0.1                   # paper 1/180: a denser signal for the encoder early on (it is
                                   # clipped apart from the policy, so it cannot starve its gradient)
 train:
