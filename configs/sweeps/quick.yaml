@@ -4,10 +4,10 @@
 # (written for pas-vae) sets it. The VAE rows share one quick GT-VAE, pre-trained once per sweep
 # (configs/gt_vae_quick.yaml, ~10 min) unless --gt-vae names one. 500 test episodes per run.
 # 80k training steps per learned run (about 7 min on one core), 2 seeds: 12 learned runs. That is
-# 1/10 of quick.yaml's 800k steps, so these rows compare methods early in training, not converged.
-# The full quick budget (800k steps x 3 seeds, 18 runs of ~1.2 h on one core) is
+# 1/12 of quick.yaml's 1M steps, so these rows compare methods early in training, not converged.
+# The full quick budget (1M steps x 3 seeds, 18 runs of ~1 h on one core) is
 #   python -m pas.sweep --config configs/sweeps/quick.yaml --out runs/sweep_quick_full \
-#       --set budget.total_steps=800000 --set seeds=[0,1,2]
+#       --set budget.total_steps=1000000 --set seeds=[0,1,2]
 # and the paper budget is configs/sweeps/paper.yaml (a cluster: docs/sweeps.md).
 name: quick
 seeds: [0, 1]
