@@ -25,8 +25,8 @@ ppo:
   encoder_epochs: 1               # the big one: the encoder is re-run (and learns from RL + PaS +
                                   # KL) in the first of the 5 PPO epochs only; the others reuse the
                                   # latents acted on, so the CNN runs ~5x per frame, not ~17x
-  norm_refresh_stride: 4          # BatchNorm statistics from a quarter of the rollout: as good an
-                                  # estimate, 0.2 s less per update
+  norm_refresh_stride: 4          # BatchNorm statistics from a quarter of the rollout (within
+                                  # 0.03 sd / 8% of the whole's), 0.2 s less per update
   pas_coef: 0.1                   # paper 1/180: a denser signal for the encoder early on (it is
                                   # clipped apart from the policy, so it cannot starve its gradient)
 train:

@@ -534,8 +534,9 @@ def main(argv=None) -> int:
                         sums[name] += float(v.detach())
                         counts[name] += 1
             # BatchNorm statistics for the next rollout, from this rollout under the new weights.
-            # Every norm_refresh_stride-th step of every env (a quarter of the frames in the
-            # quick preset: an estimate of the statistics that is as good at a quarter the cost).
+            # Every norm_refresh_stride-th step of every env (the quick preset: a quarter of the
+            # frames, batch statistics within 0.03 sd / 8% of the whole rollout's, measured by
+            # bench/norm_refresh_subsample.py).
             sub = storage.grid[::ppo.norm_refresh_stride]
             model.refresh_norm_stats(grid_to_float(sub.reshape(-1, C, g, g)))
         update += 1
