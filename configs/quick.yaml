@@ -15,7 +15,7 @@ model:
   channels: [8, 16, 32, 32, 16]   # paper 32-64-128-64-32: ~8x cheaper per frame on CPU (SPEC 7)
 ppo:
   gt_vae: runs/gt_vae_quick/gt_vae.pt
-  total_steps: 1000000            # ~1 h at the ~290 frames/s of one core here (docs/learning.md)
+  total_steps: 1000000            # ~63 min at the ~265 frames/s of one core here (docs/learning.md)
   num_envs: 16                    # paper 12 x 30: more, shorter-correlated data per update
   num_steps: 32
   num_minibatches: 4              # 4 envs x 32 steps = 128 frames per gradient step

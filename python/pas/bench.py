@@ -24,6 +24,7 @@ random inputs), milliseconds:
                                  encoder): the GRU over stretches between episode starts
   learn_minibatch_steploop_ms    the same with the GRU stepped frame by frame (the old pass)
   learn_gt_latents_ms            the frozen GT encoder over the rollout's 512 G_t (PaS targets)
+                                 in 128-frame chunks; _one_batch_ms in one batch
   learn_norm_refresh_ms / _stride4_ms  the BatchNorm refresh over all 512 frames / over 128
 """
 
@@ -177,6 +178,7 @@ def run_learning(quick: bool = False, repeats: int = 5) -> dict:
             "learn_minibatch_latents_ms": timed(lambda: minibatch(None, latents), calls),
             "learn_minibatch_steploop_ms": timed(steploop, calls),
             "learn_gt_latents_ms": timed(lambda: [m.gt_latent(c) for c in gts.split(128)], 1),
+            "learn_gt_latents_one_batch_ms": timed(lambda: m.gt_latent(gts), 1),
             "learn_norm_refresh_ms": timed(lambda: m.refresh_norm_stats(flat), 1),
             "learn_norm_refresh_stride4_ms": timed(
                 lambda: m.refresh_norm_stats(grids[::4].reshape(-1, C, g, g)), 1),
