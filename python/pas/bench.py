@@ -163,13 +163,8 @@ def run_learning(quick: bool = False, repeats: int = 5) -> dict:
         gts = grids[:, :, -1:].reshape(T * N, 1, g, g)
         flat = grids.reshape(T * N, C, g, g)
 
-        def timed(fn, calls):
-            def run():
-                t0 = time.perf_counter()
-                for _ in range(calls):
-                    fn()
-                return (time.perf_counter() - t0) / calls * 1e3
-            return _median(run, repeats)
+        def timed(fn, calls):  # milliseconds per call, median over repeats
+            return bench_calls(fn, calls, repeats) / 1e3
 
         calls = 2 if quick else 5
         return {
