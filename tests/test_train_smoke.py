@@ -18,6 +18,7 @@ import torch
 
 import pas
 from pas.agent import load_agent
+from pas.train import PROGRESS_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["model.channels=[4,4,8,8,4]", "train.torch_threads=1"]
@@ -69,7 +70,7 @@ def test_train_pas_vae_then_resume(gt_vae, tmp_path):
     assert agent.config.ppo.gt_vae == "gt_vae.pt"
 
     with open(out / "progress.csv", "a") as fh:  # a row logged after the last checkpoint
-        fh.write("3,360" + "," * 22 + "\n")
+        fh.write("3,360" + "," * (len(PROGRESS_FIELDS) - 2) + "\n")
     r = _run("pas.train", "--out", str(out), "--resume", "--total-steps", "360")
     assert r.returncode == 0, r.stderr[-2000:]
     assert "resumed" in r.stdout
@@ -77,6 +78,23 @@ def test_train_pas_vae_then_resume(gt_vae, tmp_path):
     assert [int(row["update"]) for row in rows] == [1, 2, 3]
     ckpt = torch.load(out / "latest.pt", weights_only=True)
     assert ckpt["update"] == 3 and ckpt["global_step"] == 360
+
+
+def test_train_with_a_teacher_logs_its_loss_and_decays_its_weight(gt_vae, tmp_path):
+    out = tmp_path / "teacher"
+    r = _run("pas.train", "--config", "configs/quick.yaml", "--out", str(out), "--total-steps",
+             "360", "--set", *TRAIN_TINY, f"ppo.gt_vae={gt_vae / 'gt_vae.pt'}",
+             "ppo.teacher=gt-orca", "ppo.teacher_coef=2.0", "ppo.teacher_decay_steps=240")
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = _rows(out / "progress.csv")
+    # the weight of each update is set from the steps before it: 0, 120, 240 of 240
+    assert [float(row["teacher_coef"]) for row in rows] == [2.0, 1.0, 0.0]
+    losses = [row["teacher_loss"] for row in rows]
+    assert float(losses[0]) > 0 and float(losses[1]) > 0 and losses[2] == ""
+    # a teacher with weight 0 is no teacher (and says so)
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(tmp_path / "none"),
+             "--total-steps", "120", "--set", *TRAIN_TINY, "ppo.teacher=obs-orca")
+    assert r.returncode == 0 and "no teacher" in r.stderr, r.stderr[-2000:]
 
 
 def test_train_obs_fe(tmp_path):

@@ -213,6 +213,14 @@ class PPOConfig:
                      "are looked up beside the run's config.yaml first, then from the cwd")
     anneal_lr: bool = _f(False, "decay the learning rate linearly to 0 over total_steps "
                          "(upstream: constant)")
+    teacher: str = _f("none", "privileged teacher whose velocity command the policy's action "
+                      "mean is pulled towards (ours, not in the paper): the ORCA robot that sees "
+                      "every human, or only the detected ones; it labels the states the policy "
+                      "itself visits", choices=("none", "gt-orca", "obs-orca"))
+    teacher_coef: float = _f(0.0, "initial weight of the teacher loss: mean over frames of "
+                             "||action mean - teacher command||^2 [(m/s)^2]", lo=0)
+    teacher_decay_steps: int = _f(0, "the teacher weight falls linearly from teacher_coef to 0 "
+                                  "at this env step (0 = constant)", lo=0)
 
 
 @dataclass

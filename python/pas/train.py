@@ -38,10 +38,11 @@ import torch
 from pas import _core
 from pas.agent import (Agent, build_agent, load_gt_vae_weights, resolve_device, resolve_path,
                        weights_file)
-from pas.config import Config, ConfigError, atomic_write_bytes, load_config, save_config
+from pas.config import (Config, ConfigError, atomic_write_bytes, config_to_dict, load_config,
+                        save_config)
 from pas.envs import CrowdVectorEnv
 from pas.ppo import (RolloutStorage, compute_gae, estimation_loss, kl_loss, normalize_advantages,
-                     pas_matching_loss, policy_loss, value_loss)
+                     pas_matching_loss, policy_loss, teacher_loss, teacher_weight, value_loss)
 from pas.ppo.storage import grid_to_float
 
 __all__ = ["main", "run_episodes", "save_checkpoint", "PROGRESS_FIELDS"]
@@ -49,7 +50,7 @@ __all__ = ["main", "run_episodes", "save_checkpoint", "PROGRESS_FIELDS"]
 PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", "collision_rate",
                    "timeout_rate", "episode_return", "episode_length", "policy_loss", "value_loss",
                    "entropy", "pas_loss", "kl", "est_loss", "approx_kl", "clipfrac", "log_std",
-                   "lr", "nonfinite_skips", "val_success_rate", "val_collision_rate",
+                   "teacher_loss", "teacher_coef", "lr", "nonfinite_skips", "val_success_rate", "val_collision_rate",
                    "val_timeout_rate", "val_return"]
 
 
@@ -335,12 +336,18 @@ def main(argv=None) -> int:
         enc = {id(p) for p in model.encoder.parameters()}
         clip_groups = [list(model.encoder.parameters()),
                        [p for p in model.policy_parameters() if id(p) not in enc]]
+    # The optional privileged teacher (ours): the ORCA robot labels every state the policy visits.
+    teacher = ppo.teacher != "none" and ppo.teacher_coef > 0
+    if ppo.teacher != "none" and not teacher:
+        print(f"pas.train: ppo.teacher is {ppo.teacher} but ppo.teacher_coef is 0: no teacher",
+              file=sys.stderr)
+    teacher_orca = config_to_dict(cfg.robot_orca)
     grid_dtype = torch.uint8 if cfg.env.grid_dtype == "uint8" else torch.float16
     g = cfg.env.grid.size
     storage = RolloutStorage(T, N, (C, g, g), model.state_dim, model.rnn_hidden,
                              latent_dim=model.latent_dim, gaussian=vae,
                              gt_shape=(1, g, g) if vae else None, grid_dtype=grid_dtype,
-                             device=device)
+                             device=device, teacher=teacher)
     num_updates = math.ceil(ppo.total_steps / (N * T))
 
     # Counters (all saved in latest.pt).
@@ -409,6 +416,8 @@ def main(argv=None) -> int:
             for group in optimizer.param_groups:
                 group["lr"] = lr
         lr = optimizer.param_groups[0]["lr"]
+        w_teacher = (teacher_weight(ppo.teacher_coef, ppo.teacher_decay_steps, global_step)
+                     if teacher else 0.0)
 
         # ---- collect ---------------------------------------------------------------------------
         model.eval()
@@ -431,6 +440,10 @@ def main(argv=None) -> int:
                 if vae:
                     storage.noise[t].copy_(step["noise"])
                 actions = step["action"].cpu().numpy()
+            if w_teacher > 0:
+                with timer("simulation"):  # ORCA in the C++ core, like the env step
+                    command = envs.orca_actions(ppo.teacher == "gt-orca", teacher_orca)
+                storage.teacher_actions[t].copy_(torch.as_tensor(command, device=device))
             with timer("simulation"):
                 obs, reward, term, trunc, info = envs.step(actions)
             with timer("inference"), torch.no_grad():
@@ -495,6 +508,10 @@ def main(argv=None) -> int:
                                         ppo.clip_vloss)
                     entropy = ev["entropy"].mean()
                     loss = pg_loss + ppo.vf_coef * v_loss - ppo.ent_coef * entropy
+                    t_loss = None
+                    if w_teacher > 0:
+                        t_loss = teacher_loss(ev["mean"], mb["teacher_actions"])
+                        loss = loss + w_teacher * t_loss
                     pas = kl = est = torch.zeros((), device=device)
                     if vae and ev["z"] is not None:
                         pas = pas_matching_loss(ev["z"], mb["gt_latent"].reshape(Tm * B, -1))
@@ -530,6 +547,8 @@ def main(argv=None) -> int:
                               ("clipfrac", pstats["clipfrac"])]
                     if vae and ev["z"] is not None:
                         logged += [("pas_loss", pas), ("kl", kl), ("est_loss", est)]
+                    if t_loss is not None:
+                        logged.append(("teacher_loss", t_loss))
                     for name, v in logged:
                         sums[name] += float(v.detach())
                         counts[name] += 1
@@ -555,6 +574,7 @@ def main(argv=None) -> int:
                "episode_return": float(np.mean([r for _, r, _ in recent])) if recent else "",
                "episode_length": float(np.mean([l for _, _, l in recent])) if recent else "",
                **stats, "log_std": float(model.log_std.detach().mean()), "lr": lr,
+               "teacher_coef": w_teacher,
                "nonfinite_skips": nonfinite_total}
         bar.set_postfix(sps=f"{fps:.0f}", succ=f"{row['success_rate'] or 0:.2f}",
                         pl=f"{stats.get('policy_loss', 0):.3f}",

@@ -194,7 +194,8 @@ class RecurrentActorCritic(nn.Module):
         actions (T, B, 2), noise (T, B, L) the latent noise drawn while acting (VAE encoders).
         latents (T, B, L): the latents used while acting; given, the encoder is skipped (no RL
         gradient reaches it) and z, mu, logvar come back as None.
-        Returns logprob, entropy, value (T, B) and z, mu, logvar (T*B, L) for the auxiliary losses.
+        Returns logprob, entropy, value (T, B), the action mean (T, B, 2) and z, mu, logvar
+        (T*B, L) for the auxiliary losses.
         """
         T, B = state.shape[:2]
         if latents is None:
@@ -210,7 +211,8 @@ class RecurrentActorCritic(nn.Module):
         logprob = dist.log_prob(actions.reshape(T * B, -1)).sum(-1)
         entropy = dist.entropy().sum(-1)
         return {"logprob": logprob.view(T, B), "entropy": entropy.view(T, B),
-                "value": value.view(T, B), "z": z, "mu": mu, "logvar": logvar}
+                "value": value.view(T, B), "mean": mean.view(T, B, -1),
+                "z": z, "mu": mu, "logvar": logvar}
 
     # ---- the frozen GT-VAE ----------------------------------------------------------------------
 

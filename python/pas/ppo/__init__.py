@@ -2,8 +2,8 @@
 
 from pas.ppo.gae import compute_gae
 from pas.ppo.loss import (kl_loss, pas_matching_loss, estimation_loss, policy_loss, value_loss,
-                          normalize_advantages)
+                          normalize_advantages, teacher_loss, teacher_weight)
 from pas.ppo.storage import RolloutStorage
 
 __all__ = ["compute_gae", "policy_loss", "value_loss", "pas_matching_loss", "kl_loss",
-           "estimation_loss", "normalize_advantages", "RolloutStorage"]
+           "estimation_loss", "normalize_advantages", "teacher_loss", "teacher_weight", "RolloutStorage"]
