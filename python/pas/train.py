@@ -50,8 +50,8 @@ __all__ = ["main", "run_episodes", "save_checkpoint", "PROGRESS_FIELDS"]
 PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", "collision_rate",
                    "timeout_rate", "episode_return", "episode_length", "policy_loss", "value_loss",
                    "entropy", "pas_loss", "kl", "est_loss", "approx_kl", "clipfrac", "log_std",
-                   "teacher_loss", "teacher_coef", "lr", "nonfinite_skips", "val_success_rate", "val_collision_rate",
-                   "val_timeout_rate", "val_return"]
+                   "teacher_loss", "teacher_coef", "lr", "nonfinite_skips", "val_success_rate",
+                   "val_collision_rate", "val_timeout_rate", "val_return"]
 
 
 def parse_args(argv=None) -> argparse.Namespace:

@@ -6,4 +6,5 @@ from pas.ppo.loss import (kl_loss, pas_matching_loss, estimation_loss, policy_lo
 from pas.ppo.storage import RolloutStorage
 
 __all__ = ["compute_gae", "policy_loss", "value_loss", "pas_matching_loss", "kl_loss",
-           "estimation_loss", "normalize_advantages", "teacher_loss", "teacher_weight", "RolloutStorage"]
+           "estimation_loss", "normalize_advantages", "teacher_loss", "teacher_weight",
+           "RolloutStorage"]
