@@ -97,6 +97,21 @@ def test_train_with_a_teacher_logs_its_loss_and_decays_its_weight(gt_vae, tmp_pa
     assert r.returncode == 0 and "no teacher" in r.stderr, r.stderr[-2000:]
 
 
+def test_time_penalty_shifts_the_trained_reward_only(tmp_path):
+    # same seed and initial policy, so the first rollout is the same; only its reward moves
+    means, returns = [], []
+    for penalty in ("0.0", "0.5"):
+        out = tmp_path / f"penalty_{penalty}"
+        r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),
+                 "--total-steps", "120", "--set", *TRAIN_TINY, f"ppo.time_penalty={penalty}")
+        assert r.returncode == 0, r.stderr[-2000:]
+        row = _rows(out / "progress.csv")[0]
+        means.append(float(row["train_reward"]))
+        returns.append(row["episode_return"])
+    assert means[0] - means[1] == pytest.approx(0.5, abs=1e-5)
+    assert returns[0] == returns[1]  # the logged episode returns stay the paper's
+
+
 def test_train_obs_fe(tmp_path):
     out = tmp_path / "fe"
     r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out), "--total-steps",

@@ -221,6 +221,11 @@ class PPOConfig:
                              "||action mean - teacher command||^2 [(m/s)^2]", lo=0)
     teacher_decay_steps: int = _f(0, "the teacher weight falls linearly from teacher_coef to 0 "
                                   "at this env step (0 = constant)", lo=0)
+    time_penalty: float = _f(0.0, "subtracted from the reward of every training step (ours, not "
+                             "in the paper, whose reward makes a timeout cost nothing): a "
+                             "robot that stops and hovers pays it until the time limit; "
+                             "evaluation, validation and the logged episode returns use the "
+                             "paper's reward", lo=0)
 
 
 @dataclass

@@ -48,10 +48,11 @@ from pas.ppo.storage import grid_to_float
 __all__ = ["main", "run_episodes", "save_checkpoint", "PROGRESS_FIELDS"]
 
 PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", "collision_rate",
-                   "timeout_rate", "episode_return", "episode_length", "policy_loss", "value_loss",
-                   "entropy", "pas_loss", "kl", "est_loss", "approx_kl", "clipfrac", "log_std",
-                   "teacher_loss", "teacher_coef", "lr", "nonfinite_skips", "val_success_rate",
-                   "val_collision_rate", "val_timeout_rate", "val_return"]
+                   "timeout_rate", "episode_return", "episode_length", "train_reward",
+                   "policy_loss", "value_loss", "entropy", "pas_loss", "kl", "est_loss",
+                   "approx_kl", "clipfrac", "log_std", "teacher_loss", "teacher_coef", "lr",
+                   "nonfinite_skips", "val_success_rate", "val_collision_rate", "val_timeout_rate",
+                   "val_return"]
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -447,7 +448,9 @@ def main(argv=None) -> int:
             with timer("simulation"):
                 obs, reward, term, trunc, info = envs.step(actions)
             with timer("inference"), torch.no_grad():
-                storage.rewards[t].copy_(torch.as_tensor(reward, device=device))
+                # the reward trained on: the paper's, less the optional per-step time penalty
+                storage.rewards[t].copy_(torch.as_tensor(reward - ppo.time_penalty,
+                                                         device=device))
                 done = term | trunc
                 storage.dones[t].copy_(torch.as_tensor(done, device=device))
                 storage.truncated[t].copy_(torch.as_tensor(trunc, device=device))
@@ -573,6 +576,7 @@ def main(argv=None) -> int:
                "timeout_rate": float((codes == _core.INFO_TIMEOUT).mean()) if len(codes) else "",
                "episode_return": float(np.mean([r for _, r, _ in recent])) if recent else "",
                "episode_length": float(np.mean([l for _, _, l in recent])) if recent else "",
+               "train_reward": float(storage.rewards.mean()),
                **stats, "log_std": float(model.log_std.detach().mean()), "lr": lr,
                "teacher_coef": w_teacher,
                "nonfinite_skips": nonfinite_total}
