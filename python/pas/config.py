@@ -268,6 +268,9 @@ class TrainConfig:
     checkpoint_interval: int = _f(100, "updates between resumable checkpoints", lo=1)
     max_nonfinite: int = _f(10, "abort after this many optimiser steps in a row with a "
                             "non-finite loss or gradient (each one is skipped)", lo=1)
+    keep_top: int = _f(0, "also keep the weights of the k best validations (ties: the later) "
+                       "in top/, the candidates that python -m pas.select re-validates on more "
+                       "episodes; 0 = best.pt only", lo=0)
 
 
 @dataclass

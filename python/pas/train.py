@@ -13,7 +13,8 @@ optional estimation loss through the frozen decoder.
 
 The run folder gets: ``config.yaml`` (resolved), ``gt_vae.pt`` (copied, VAE methods),
 ``latest.pt`` (resumable: model, optimiser, counters, RNG states), ``best.pt`` (best validation
-success), ``progress.csv``, ``curves.png``, ``throughput.json`` and TensorBoard logs in ``tb/``.
+success), ``top/`` (with ``train.keep_top``: the k best validations, for ``python -m pas.select``),
+``progress.csv``, ``curves.png``, ``throughput.json`` and TensorBoard logs in ``tb/``.
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ def prepare_out_dir(out: Path) -> None:
         probe.unlink()
         # Temporaries of atomic writes (``.NAME.XXXX.tmp``) cut short by a kill: never read,
         # so they can only pile up. One run owns its folder, so none of them is in flight.
-        stale = sorted(out.glob(".*.tmp"))
+        stale = sorted(out.glob(".*.tmp")) + sorted((out / "top").glob(".*.tmp"))
         for p in stale:
             p.unlink()
     except OSError as e:
@@ -136,6 +137,46 @@ def save_checkpoint(path: Path, payload: dict) -> None:
     buf = io.BytesIO()
     torch.save(payload, buf)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def top_name(global_step: int) -> str:
+    return f"step_{global_step:09d}.pt"
+
+
+class TopCheckpoints:
+    """The weights of the k best validations in ``DIR/top/`` (ranked by success, then by step:
+    on a tie the later, more trained policy stays). The folder itself is the state, so a resumed
+    run carries on with it; files from after the resumed step belong to an abandoned future and
+    are removed."""
+
+    def __init__(self, folder: Path, k: int, resumed_step: int | None = None):
+        self.folder, self.k = folder, k
+        self.ranked: list[tuple[float, int]] = []
+        if k <= 0:
+            return
+        folder.mkdir(exist_ok=True)
+        for p in sorted(folder.glob("step_*.pt")):
+            ckpt = torch.load(p, map_location="cpu", weights_only=True)
+            step = int(ckpt["global_step"])
+            if resumed_step is None or step > resumed_step:
+                p.unlink()  # a fresh run, or after the checkpoint resumed from
+            else:
+                self.ranked.append((float(ckpt["val"]["success_rate"]), step))
+        self.ranked.sort(reverse=True)
+
+    def offer(self, score: float, payload: dict) -> bool:
+        """Keeps `payload` if it ranks among the k best; drops the one it displaces."""
+        if self.k <= 0:
+            return False
+        entry = (score, int(payload["global_step"]))
+        ranked = sorted(self.ranked + [entry], reverse=True)
+        if entry not in ranked[: self.k]:
+            return False
+        save_checkpoint(self.folder / top_name(entry[1]), payload)
+        for _, step in ranked[self.k:]:
+            (self.folder / top_name(step)).unlink(missing_ok=True)
+        self.ranked = ranked[: self.k]
+        return True
 
 
 def rng_state() -> dict:
@@ -371,6 +412,7 @@ def main(argv=None) -> int:
         set_rng_state(ckpt["rng"])
         print(f"pas.train: resumed {out} at update {update}, step {global_step}")
     perm_gen = torch.Generator().manual_seed(tc.seed + update)
+    top = TopCheckpoints(out / "top", tc.keep_top, global_step if resume else None)
 
     from torch.utils.tensorboard import SummaryWriter
     writer = SummaryWriter(str(out / "tb"), purge_step=global_step if resume else None)
@@ -595,10 +637,13 @@ def main(argv=None) -> int:
             for k, v in val.items():
                 writer.add_scalar(f"val/{k}", v, global_step)
             score = val["success_rate"]
-            if score > best_val and all_finite(model.state_dict()):
-                best_val = score
-                save_checkpoint(out / "best.pt", {"model": model.state_dict(), "update": update,
-                                                  "global_step": global_step, "val": val})
+            if all_finite(model.state_dict()):
+                weights = {"model": model.state_dict(), "update": update,
+                           "global_step": global_step, "val": val}
+                if score > best_val:
+                    best_val = score
+                    save_checkpoint(out / "best.pt", weights)
+                top.offer(score, weights)
             bar.write(f"update {update} step {global_step}: validation success "
                       f"{val['success_rate']:.2f} collision {val['collision_rate']:.2f} "
                       f"timeout {val['timeout_rate']:.2f} (best {best_val:.2f})")

@@ -1,0 +1,107 @@
+"""Keeping the k best validations during training, and re-selecting among them (pas.select)."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+import pas
+from pas.select import candidates, select
+from pas.train import TopCheckpoints, top_name
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["model.channels=[4,4,8,8,4]", "train.torch_threads=1", "ppo.num_envs=4",
+        "ppo.num_steps=30", "ppo.num_minibatches=2", "ppo.update_epochs=2",
+        "eval.val_episodes=4", "eval.num_envs=4", "train.val_interval=1",
+        "train.checkpoint_interval=1", "train.log_interval=1"]
+
+
+def _payload(step, score):
+    return {"model": {"w": torch.full((2,), float(step))}, "update": step // 100,
+            "global_step": step, "val": {"success_rate": score}}
+
+
+def test_top_keeps_the_k_best_and_the_later_on_a_tie(tmp_path):
+    top = TopCheckpoints(tmp_path / "top", 2)
+    assert top.offer(0.5, _payload(100, 0.5))
+    assert top.offer(0.7, _payload(200, 0.7))
+    assert top.offer(0.5, _payload(300, 0.5))      # ties 100 and is later: 100 goes
+    assert not top.offer(0.4, _payload(400, 0.4))
+    assert sorted(p.name for p in (tmp_path / "top").iterdir()) == [top_name(200), top_name(300)]
+    # resumed at step 250: the file from step 300 belongs to the abandoned continuation
+    again = TopCheckpoints(tmp_path / "top", 2, resumed_step=250)
+    assert again.ranked == [(0.7, 200)]
+    assert [p.name for p in (tmp_path / "top").iterdir()] == [top_name(200)]
+    # a fresh run in the same folder starts an empty list
+    TopCheckpoints(tmp_path / "top", 2)
+    assert list((tmp_path / "top").iterdir()) == []
+    assert not TopCheckpoints(tmp_path / "none", 0).offer(1.0, _payload(1, 1.0))
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sel") / "run"
+    env = dict(os.environ, PYTHONPATH=str(Path(pas.__file__).resolve().parents[1]))
+    r = subprocess.run([sys.executable, "-m", "pas.train", "--config", "configs/obs_fe.yaml",
+                        "--out", str(out), "--total-steps", "480", "--set", *TINY,
+                        "train.keep_top=2"], cwd=ROOT, env=env, capture_output=True, text=True,
+                       timeout=180)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
+def test_training_keeps_the_two_best_validations(run):
+    with open(run / "progress.csv") as fh:
+        vals = [(float(r["val_success_rate"]), int(r["global_step"])) for r in csv.DictReader(fh)]
+    assert len(vals) == 4
+    expected = sorted(top_name(step) for _, step in sorted(vals, reverse=True)[:2])
+    assert sorted(p.name for p in (run / "top").iterdir()) == expected
+
+
+def test_select_installs_the_winner_and_keeps_the_old_best(run):
+    original = (run / "best.pt").read_bytes()
+    old_step = torch.load(run / "best.pt", weights_only=True)["global_step"]
+    steps = [int(c[1]["global_step"]) for c in candidates(run)]
+    assert steps == sorted(set(steps)) and 480 in steps  # latest.pt: the end of the schedule
+
+    dry = select(run, episodes=4, seed_base=100, dry_run=True, progress=False)
+    assert not dry["installed"] and (run / "best.pt").read_bytes() == original
+
+    result = select(run, episodes=4, seed_base=100, progress=False)
+    assert result["winner"] == dry["winner"]  # deterministic episodes, the same scores
+    saved = json.loads((run / "selection.json").read_text())
+    assert saved["winner"] == result["winner"] and saved["seeds"] == [100, 103]
+    scores = [c["success_rate"] for c in saved["candidates"]]
+    assert result["winner"]["success_rate"] == max(scores)
+    assert {c["episodes"] for c in saved["candidates"]} == {4}
+    best = torch.load(run / "best.pt", weights_only=True)
+    assert best["global_step"] == result["winner"]["global_step"]
+    if best["global_step"] != old_step:
+        assert (run / "best_val.pt").read_bytes() == original
+        assert best["selected"]["seeds"] == [100, 103]
+    else:
+        assert (run / "best.pt").read_bytes() == original
+
+    # the same seeds again: the same winner, and best_val.pt is never overwritten
+    kept = (run / "best_val.pt").read_bytes() if (run / "best_val.pt").exists() else None
+    again = select(run, episodes=4, seed_base=100, progress=False)
+    assert again["winner"]["global_step"] == result["winner"]["global_step"]
+    if kept is not None:
+        assert (run / "best_val.pt").read_bytes() == kept
+
+
+def test_select_refuses_test_seeds_and_non_runs(run, tmp_path):
+    with pytest.raises(SystemExit, match="overlap the test seeds 1000..1499"):
+        select(run, episodes=10, seed_base=995, progress=False)
+    with pytest.raises(SystemExit, match="no config.yaml"):
+        select(tmp_path, episodes=4, seed_base=100, progress=False)
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "config.yaml").write_text((run / "config.yaml").read_text())
+    (tmp_path / "bad" / "best.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(SystemExit, match="cannot read"):
+        select(tmp_path / "bad", episodes=4, seed_base=100, progress=False)
