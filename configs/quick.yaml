@@ -34,3 +34,4 @@ train:
   torch_threads: 1                # measured: with other jobs on the 2 cores, 2 threads ran 2x slower
   val_interval: 30                # ~15k steps between validations (paper 400 updates)
   checkpoint_interval: 10
+  keep_top: 3                     # the 3 best validations stay in top/ for python -m pas.select
