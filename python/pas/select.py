@@ -96,10 +96,8 @@ def select(run: Path, episodes: int, seed_base: int, device: str = "cpu",
     found = candidates(run)
     if not found:
         raise SystemExit(f"pas.select: {run}: no checkpoint (best.pt, latest.pt or top/)")
-    dev = resolve_device(device)
     model = build_model(cfg)
-    agent = Agent(cfg, model, dev)
-    model.to(dev)
+    agent = Agent(cfg, model, resolve_device(device))  # moves the model, acts in eval mode
     env = CrowdVectorEnv(val_num_envs(episodes, cfg.eval.num_envs), cfg.env, seed_base=seed_base,
                          copy=True)
 
@@ -108,7 +106,6 @@ def select(run: Path, episodes: int, seed_base: int, device: str = "cpu",
     rows = []
     for path, ckpt in tqdm(found, desc="pas.select", unit="checkpoint", disable=not progress):
         model.load_state_dict(ckpt["model"])
-        model.eval()
         score = run_episodes(agent, env, episodes, seed_base)
         val = ckpt.get("val") or {}
         rows.append({"file": str(path.relative_to(run)), "global_step": int(ckpt["global_step"]),
@@ -122,8 +119,8 @@ def select(run: Path, episodes: int, seed_base: int, device: str = "cpu",
     result = {"run": str(run), "episodes": episodes, "seeds": [seed_base, seed_base + episodes - 1],
               "candidates": rows, "winner": rows[best], "installed": False,
               "command": "python -m pas.select " + shlex.join(sys.argv[1:])}
-    if not dry_run and winner_path != run / "best.pt":
-        current = run / "best.pt"
+    current = run / "best.pt"
+    if not dry_run and winner_path != current:
         if current.is_file() and not (run / "best_val.pt").exists():
             current.replace(run / "best_val.pt")
         payload = {k: winner[k] for k in ("model", "update", "global_step") if k in winner}
@@ -131,9 +128,7 @@ def select(run: Path, episodes: int, seed_base: int, device: str = "cpu",
         payload["selected"] = {k: v for k, v in rows[best].items() if k != "file"} | {
             "from": rows[best]["file"], "seeds": result["seeds"]}
         save_checkpoint(current, payload)
-        result["installed"] = True
-    elif not dry_run:
-        result["installed"] = True  # already best.pt
+    result["installed"] = not dry_run  # a winner that already is best.pt needs no copy
     atomic_write_bytes(run / "selection.json", (json.dumps(result, indent=2) + "\n").encode())
     return result
 
