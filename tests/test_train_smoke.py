@@ -112,6 +112,69 @@ def test_time_penalty_shifts_the_trained_reward_only(tmp_path):
     assert returns[0] == returns[1]  # the logged episode returns stay the paper's
 
 
+def test_norm_reward_scales_the_trained_reward_and_resumes_its_state(tmp_path):
+    out = tmp_path / "scaled"
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),
+             "--total-steps", "120", "--set", *TRAIN_TINY, "ppo.norm_reward=true")
+    assert r.returncode == 0, r.stderr[-2000:]
+    row = _rows(out / "progress.csv")[0]
+    assert float(row["reward_scale"]) > 0 and float(row["reward_scale"]) != 1.0
+    saved = torch.load(out / "latest.pt", weights_only=True)["reward_scaler"]
+    assert saved["count"] == 120 and len(saved["returns"]) == 4
+    r = _run("pas.train", "--out", str(out), "--resume", "--total-steps", "240")
+    assert r.returncode == 0, r.stderr[-2000:]
+    resumed = torch.load(out / "latest.pt", weights_only=True)["reward_scaler"]
+    assert resumed["count"] == 240  # continued from the saved statistics, not afresh
+    # without the option the divisor is 1 and nothing is saved
+    out = tmp_path / "plain"
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),
+             "--total-steps", "120", "--set", *TRAIN_TINY)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert float(_rows(out / "progress.csv")[0]["reward_scale"]) == 1.0
+    assert "reward_scaler" not in torch.load(out / "latest.pt", weights_only=True)
+
+
+def test_ema_weights_follow_the_recurrence_and_are_what_best_keeps(tmp_path):
+    out, d = tmp_path / "ema", 0.75
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),
+             "--total-steps", "120", "--set", *TRAIN_TINY, f"train.ema_decay={d}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    first = torch.load(out / "latest.pt", weights_only=True)
+    params = [k for k in first["model"] if k.endswith(("weight", "bias")) and "gt_vae" not in k]
+    # the first average is a copy of the trained weights
+    assert int(first["ema"]["n_averaged"]) == 1
+    for k in params:
+        assert torch.equal(first["ema"]["module." + k], first["model"][k]), k
+    r = _run("pas.train", "--out", str(out), "--resume", "--total-steps", "240")
+    assert r.returncode == 0, r.stderr[-2000:]
+    second = torch.load(out / "latest.pt", weights_only=True)
+    assert int(second["ema"]["n_averaged"]) == 2
+    moved = 0
+    for k in params:
+        expect = d * first["model"][k] + (1 - d) * second["model"][k]
+        assert torch.allclose(second["ema"]["module." + k], expect, atol=1e-6), k
+        moved += not torch.equal(second["ema"]["module." + k], second["model"][k])
+    assert moved > 0  # the average lags the trained weights
+    # validation played (and best.pt keeps) the average of its update, not the trained weights
+    best = torch.load(out / "best.pt", weights_only=True)
+    assert best["ema_decay"] == d
+    at = {1: first, 2: second}[int(best["update"])]
+    for k in params:
+        assert torch.equal(best["model"][k], at["ema"]["module." + k]), k
+    assert load_agent(out).config.train.ema_decay == d
+
+
+def test_linear_log_std_schedule_is_set_not_trained(tmp_path):
+    out = tmp_path / "std"
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),
+             "--total-steps", "360", "--set", *TRAIN_TINY, "ppo.log_std_schedule=linear",
+             "model.init_log_std=0.0", "ppo.final_log_std=-1.0")
+    assert r.returncode == 0, r.stderr[-2000:]
+    # 3 updates: 0 at the first, -1 at the last, linear between; PPO does not move it
+    assert [float(row["log_std"]) for row in _rows(out / "progress.csv")] == \
+        pytest.approx([0.0, -0.5, -1.0], abs=1e-6)
+
+
 def test_train_obs_fe(tmp_path):
     out = tmp_path / "fe"
     r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out), "--total-steps",

@@ -226,6 +226,16 @@ class PPOConfig:
                              "robot that stops and hovers pays it until the time limit; "
                              "evaluation, validation and the logged episode returns use the "
                              "paper's reward", lo=0)
+    log_std_schedule: str = _f("learned", "the action log-std: 'learned' (a parameter trained "
+                               "by PPO, the paper) or 'linear' (ours: not trained, moved "
+                               "linearly from model.init_log_std at the first update to "
+                               "ppo.final_log_std at the last)", choices=("learned", "linear"))
+    final_log_std: float = _f(-1.2, "log-std at the last update with log_std_schedule: linear "
+                              "(-1.2: 0.30 m/s)")
+    norm_reward: bool = _f(False, "divide every training reward by the running std of the "
+                           "per-env discounted return (ours, not in the paper; reward scaling "
+                           "as in gymnasium's NormalizeReward): the critic learns returns of "
+                           "order 1; logged returns, validation and evaluation are unscaled")
 
 
 @dataclass
@@ -271,6 +281,10 @@ class TrainConfig:
     keep_top: int = _f(0, "also keep the weights of the k best validations (ties: the later) "
                        "in top/, the candidates that python -m pas.select re-validates on more "
                        "episodes; 0 = best.pt only", lo=0)
+    ema_decay: float = _f(0.0, "validate, keep and ship an exponential moving average of the "
+                          "weights, updated after every PPO update with this decay (ours; "
+                          "0 = off: the trained weights themselves, as the paper); training "
+                          "itself always acts with the trained weights", lo=0, hi=0.9999)
 
 
 @dataclass

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import copy
 import csv
 import hashlib
 import io
@@ -42,14 +43,16 @@ from pas.agent import (Agent, build_agent, load_gt_vae_weights, resolve_device, 
 from pas.config import (Config, ConfigError, atomic_write_bytes, config_to_dict, load_config,
                         save_config)
 from pas.envs import CrowdVectorEnv
-from pas.ppo import (RolloutStorage, compute_gae, estimation_loss, kl_loss, normalize_advantages,
-                     pas_matching_loss, policy_loss, teacher_loss, teacher_weight, value_loss)
+from pas.ppo import (RewardScaler, RolloutStorage, compute_gae, estimation_loss, kl_loss,
+                     normalize_advantages, pas_matching_loss, policy_loss, teacher_loss,
+                     teacher_weight, value_loss)
 from pas.ppo.storage import grid_to_float
 
 __all__ = ["main", "run_episodes", "save_checkpoint", "PROGRESS_FIELDS"]
 
 PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", "collision_rate",
                    "timeout_rate", "episode_return", "episode_length", "train_reward",
+                   "reward_scale",
                    "policy_loss", "value_loss", "entropy", "pas_loss", "kl", "est_loss",
                    "approx_kl", "clipfrac", "log_std", "teacher_loss", "teacher_coef", "lr",
                    "nonfinite_skips", "val_success_rate", "val_collision_rate", "val_timeout_rate",
@@ -368,6 +371,9 @@ def main(argv=None) -> int:
     val_env = CrowdVectorEnv(n_val, cfg.env, seed_base=cfg.eval.val_seed_base, copy=True)
     key, C = agent.input_key, agent.in_channels
 
+    # A scheduled log-std (ours) is set before every update and never trained.
+    scheduled_std = ppo.log_std_schedule == "linear"
+    model.log_std.requires_grad_(not scheduled_std)
     optimizer = torch.optim.Adam(model.policy_parameters(), lr=ppo.learning_rate, eps=ppo.adam_eps)
     # Gradient clipping: one global norm (upstream). When the encoder runs in only some epochs
     # (encoder_epochs > 0) it is clipped apart from the rest, so that its large auxiliary
@@ -411,6 +417,19 @@ def main(argv=None) -> int:
             timer.total[k] = float(v)
         set_rng_state(ckpt["rng"])
         print(f"pas.train: resumed {out} at update {update}, step {global_step}")
+    # Optional weight averaging (ours): an EMA of the weights is what validation plays and
+    # best.pt / top/ keep; PPO acts and learns with the trained weights.
+    ema = None
+    if tc.ema_decay > 0:
+        ema = torch.optim.swa_utils.AveragedModel(
+            model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(tc.ema_decay))
+        ema_agent = Agent(cfg, ema.module, device=device)
+        if resume and "ema" in ckpt:
+            ema.load_state_dict(ckpt["ema"])
+    # Optional reward scaling (ours): rewards / running std of the discounted return.
+    scaler = RewardScaler(N, ppo.gamma) if ppo.norm_reward else None
+    if resume and scaler is not None and "reward_scaler" in ckpt:
+        scaler.load_state_dict(ckpt["reward_scaler"])
     perm_gen = torch.Generator().manual_seed(tc.seed + update)
     top = TopCheckpoints(out / "top", tc.keep_top, global_step if resume else None)
 
@@ -446,7 +465,9 @@ def main(argv=None) -> int:
                 "nonfinite_total": nonfinite_total,
                 "env_seed_next": int(env_seed_base + N * (episodes_per_env.max() + 1)),
                 "wall_time": wall_before + time.perf_counter() - t_start,
-                "timer": dict(timer.total), "rng": rng_state()}
+                "timer": dict(timer.total), "rng": rng_state(),
+                **({"reward_scaler": scaler.state_dict()} if scaler is not None else {}),
+                **({"ema": ema.state_dict()} if ema is not None else {})}
 
     from tqdm import tqdm
     bar = tqdm(total=num_updates * N * T, initial=global_step, unit="step", dynamic_ncols=True,
@@ -459,11 +480,16 @@ def main(argv=None) -> int:
             for group in optimizer.param_groups:
                 group["lr"] = lr
         lr = optimizer.param_groups[0]["lr"]
+        if scheduled_std:
+            with torch.no_grad():
+                model.log_std.fill_(cfg.model.init_log_std + (ppo.final_log_std
+                                    - cfg.model.init_log_std) * update / max(num_updates - 1, 1))
         w_teacher = (teacher_weight(ppo.teacher_coef, ppo.teacher_decay_steps, global_step)
                      if teacher else 0.0)
 
         # ---- collect ---------------------------------------------------------------------------
         model.eval()
+        reward_sum = 0.0  # of the unscaled rewards trained on, for the log
         for t in range(T):
             with timer("inference"), torch.no_grad():
                 grid_codes = torch.as_tensor(obs[key][:, -C:], device=device)
@@ -490,10 +516,15 @@ def main(argv=None) -> int:
             with timer("simulation"):
                 obs, reward, term, trunc, info = envs.step(actions)
             with timer("inference"), torch.no_grad():
-                # the reward trained on: the paper's, less the optional per-step time penalty
-                storage.rewards[t].copy_(torch.as_tensor(reward - ppo.time_penalty,
-                                                         device=device))
+                # the reward trained on: the paper's, less the optional per-step time penalty,
+                # divided by the optional running return scale
                 done = term | trunc
+                trained = reward - ppo.time_penalty
+                reward_sum += float(np.sum(trained))
+                if scaler is not None:
+                    trained = scaler.scale(trained, done)
+                storage.rewards[t].copy_(torch.as_tensor(trained, dtype=torch.float32,
+                                                         device=device))
                 storage.dones[t].copy_(torch.as_tensor(done, device=device))
                 storage.truncated[t].copy_(torch.as_tensor(trunc, device=device))
                 if trunc.any():
@@ -603,6 +634,8 @@ def main(argv=None) -> int:
             # bench/norm_refresh_subsample.py).
             sub = storage.grid[::ppo.norm_refresh_stride]
             model.refresh_norm_stats(grid_to_float(sub.reshape(-1, C, g, g)))
+            if ema is not None:
+                ema.update_parameters(model)
         update += 1
         stats = {k: v / counts[k] for k, v in sums.items()}
 
@@ -618,7 +651,8 @@ def main(argv=None) -> int:
                "timeout_rate": float((codes == _core.INFO_TIMEOUT).mean()) if len(codes) else "",
                "episode_return": float(np.mean([r for _, r, _ in recent])) if recent else "",
                "episode_length": float(np.mean([l for _, _, l in recent])) if recent else "",
-               "train_reward": float(storage.rewards.mean()),
+               "train_reward": reward_sum / (N * T),
+               "reward_scale": scaler.std if scaler is not None else 1.0,
                **stats, "log_std": float(model.log_std.detach().mean()), "lr": lr,
                "teacher_coef": w_teacher,
                "nonfinite_skips": nonfinite_total}
@@ -629,17 +663,26 @@ def main(argv=None) -> int:
 
         validate = update % tc.val_interval == 0 or update == num_updates
         if validate:
+            played = model
             with timer("validation"):
-                val = run_episodes(agent, val_env, cfg.eval.val_episodes, cfg.eval.val_seed_base)
+                if ema is not None:
+                    # BatchNorm statistics of the averaged weights, from the whole last rollout
+                    played = ema.module
+                    with torch.no_grad():
+                        played.refresh_norm_stats(
+                            grid_to_float(storage.grid.reshape(-1, C, g, g)), reset=True)
+                val = run_episodes(ema_agent if ema is not None else agent, val_env,
+                                   cfg.eval.val_episodes, cfg.eval.val_seed_base)
             row.update(val_success_rate=val["success_rate"],
                        val_collision_rate=val["collision_rate"],
                        val_timeout_rate=val["timeout_rate"], val_return=val["return"])
             for k, v in val.items():
                 writer.add_scalar(f"val/{k}", v, global_step)
             score = val["success_rate"]
-            if all_finite(model.state_dict()):
-                weights = {"model": model.state_dict(), "update": update,
-                           "global_step": global_step, "val": val}
+            if all_finite(played.state_dict()):
+                weights = {"model": played.state_dict(), "update": update,
+                           "global_step": global_step, "val": val,
+                           **({"ema_decay": tc.ema_decay} if ema is not None else {})}
                 if score > best_val:
                     best_val = score
                     save_checkpoint(out / "best.pt", weights)
