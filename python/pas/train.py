@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import copy
 import csv
 import hashlib
 import io
