@@ -662,16 +662,16 @@ def main(argv=None) -> int:
 
         validate = update % tc.val_interval == 0 or update == num_updates
         if validate:
-            played = model
+            played_agent = ema_agent if ema is not None else agent
+            played = played_agent.model
             with timer("validation"):
                 if ema is not None:
                     # BatchNorm statistics of the averaged weights, from the whole last rollout
-                    played = ema.module
                     with torch.no_grad():
                         played.refresh_norm_stats(
                             grid_to_float(storage.grid.reshape(-1, C, g, g)), reset=True)
-                val = run_episodes(ema_agent if ema is not None else agent, val_env,
-                                   cfg.eval.val_episodes, cfg.eval.val_seed_base)
+                val = run_episodes(played_agent, val_env, cfg.eval.val_episodes,
+                                   cfg.eval.val_seed_base)
             row.update(val_success_rate=val["success_rate"],
                        val_collision_rate=val["collision_rate"],
                        val_timeout_rate=val["timeout_rate"], val_return=val["return"])
