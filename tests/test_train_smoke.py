@@ -242,3 +242,85 @@ def test_repeated_set_keeps_every_override(module):
                  ["--set", "ppo.learning_rate=1e-4", "model.init_log_std=-0.5"]):
         args = parse(["--config", "c.yaml", "--out", "x", *argv])
         assert args.set == ["ppo.learning_rate=1e-4", "model.init_log_std=-0.5"]
+
+
+@pytest.fixture(scope="module")
+def pas_encoder(gt_vae, tmp_path_factory):
+    out = tmp_path_factory.mktemp("pas_encoder")
+    r = _run("pas.pretrain_encoder", "--config", "configs/quick.yaml", "--config",
+             "configs/pas_encoder_quick.yaml", "--out", str(out), "--epochs", "2", "--set",
+             *TINY, f"ppo.gt_vae={gt_vae / 'gt_vae.pt'}", "pretrain.train_episodes=3",
+             "pretrain.val_episodes=2", "pretrain.batch_size=16")
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out
+
+
+def test_pretrain_encoder_writes_weights_metrics_and_picture(pas_encoder):
+    for name in ("pas_encoder.pt", "estimates.png", "metrics.json", "config.yaml"):
+        assert (pas_encoder / name).is_file(), name
+    ckpt = torch.load(pas_encoder / "pas_encoder.pt", weights_only=True)
+    assert ckpt["channels"] == [4, 4, 8, 8, 4] and ckpt["in_channels"] == 4
+    assert ckpt["epoch"] == 2
+    m = json.loads((pas_encoder / "metrics.json").read_text())
+    assert [h["epoch"] for h in m["history"]] == [1, 2]
+    assert m["val_baseline"] > 0 and m["val_pas"] == pytest.approx(ckpt["val_pas"])
+
+
+def test_frozen_warm_started_encoder_is_loaded_and_never_moves(gt_vae, pas_encoder, tmp_path):
+    out = tmp_path / "frozen"
+    r = _run("pas.train", "--config", "configs/quick.yaml", "--config",
+             "configs/quick_frozen.yaml", "--out", str(out), "--total-steps", "240", "--set",
+             *TRAIN_TINY, f"ppo.gt_vae={gt_vae / 'gt_vae.pt'}",
+             f"ppo.encoder_init={pas_encoder / 'pas_encoder.pt'}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    start = torch.load(pas_encoder / "pas_encoder.pt", weights_only=True)["encoder"]
+    end = torch.load(out / "latest.pt", weights_only=True)["model"]
+    # weights and BatchNorm statistics exactly as pre-trained; the rest of the policy learnt
+    for k, v in start.items():
+        assert torch.equal(end["encoder." + k], v), k
+    first = build_policy_weights(out)
+    assert any(not torch.equal(first[k], end[k]) for k in end
+               if k.startswith(("actor.", "critic.", "gru.")))
+    assert (out / "pas_encoder.pt").is_file()
+    assert load_agent(out).config.ppo.encoder_init == "pas_encoder.pt"
+    assert all(row["pas_loss"] == "" for row in _rows(out / "progress.csv"))
+    # warm start without freezing: the encoder starts there and then learns
+    out2 = tmp_path / "warm"
+    r = _run("pas.train", "--config", "configs/quick.yaml", "--out", str(out2), "--total-steps",
+             "240", "--set", *TRAIN_TINY, f"ppo.gt_vae={gt_vae / 'gt_vae.pt'}",
+             f"ppo.encoder_init={pas_encoder / 'pas_encoder.pt'}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    end2 = torch.load(out2 / "latest.pt", weights_only=True)["model"]
+    assert not torch.equal(end2["encoder.fc.weight"], start["fc.weight"])
+    assert all(row["pas_loss"] != "" for row in _rows(out2 / "progress.csv"))
+
+
+def build_policy_weights(run):
+    """The weights a run of `run`'s config starts from (same seed: the same initialisation)."""
+    from pas.agent import build_agent
+    from pas.config import load_config
+    from pas.pretrain_encoder import load_encoder_init
+    cfg = load_config([run / "config.yaml"])
+    torch.manual_seed(cfg.train.seed)
+    agent = build_agent(cfg, load_gt_vae=False)
+    load_encoder_init(agent.model.encoder, run / "pas_encoder.pt")
+    return agent.model.state_dict()
+
+
+def test_encoder_init_refuses_a_foreign_file_and_freezing_a_random_encoder(gt_vae, pas_encoder,
+                                                                            tmp_path):
+    base = ["pas.train", "--config", "configs/quick.yaml", "--total-steps", "120", "--set",
+            *TRAIN_TINY, f"ppo.gt_vae={gt_vae / 'gt_vae.pt'}"]
+    r = _run(*base, "ppo.freeze_encoder=true", "--out", str(tmp_path / "a"))
+    assert r.returncode != 0 and "random encoder" in r.stderr, r.stderr[-2000:]
+    # another architecture: a clear error (pas.train reports it before anything is trained)
+    from pas.config import ConfigError
+    from pas.models.encoders import PaSEncoder
+    from pas.pretrain_encoder import load_encoder_init
+    with pytest.raises(ConfigError, match="does not fit"):
+        load_encoder_init(PaSEncoder(4, (4, 4, 8, 8, 8), 128), pas_encoder / "pas_encoder.pt")
+    r = _run(*base, f"ppo.encoder_init={gt_vae / 'gt_vae.pt'}", "--out", str(tmp_path / "c"))
+    assert r.returncode != 0 and "not a python -m pas.pretrain_encoder" in r.stderr, \
+        r.stderr[-2000:]
+    for d in "ac":
+        assert not (tmp_path / d / "latest.pt").exists()

@@ -232,6 +232,14 @@ class PPOConfig:
                                "ppo.final_log_std at the last)", choices=("learned", "linear"))
     final_log_std: float = _f(-1.2, "log-std at the last update with log_std_schedule: linear "
                               "(-1.2: 0.30 m/s)")
+    encoder_init: str = _f("", "PaS encoder weights to start from: a python -m "
+                           "pas.pretrain_encoder checkpoint (ours, not in the paper, whose encoder "
+                           "starts random); relative paths beside the run's config.yaml first, "
+                           "then from the cwd; '' = random")
+    freeze_encoder: bool = _f(False, "keep the grid encoder fixed (ours): no RL, PaS or KL "
+                              "gradient and no BatchNorm refresh reaches it, every PPO epoch "
+                              "reuses the latents acted on; needs ppo.encoder_init (or "
+                              "--init-from) so that it is not random")
     norm_reward: bool = _f(False, "divide every training reward by the running std of the "
                            "per-env discounted return (ours, not in the paper; reward scaling "
                            "as in gymnasium's NormalizeReward): the critic learns returns of "

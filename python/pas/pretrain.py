@@ -83,25 +83,20 @@ def evaluate_vae(model: GTVAE, frames: torch.Tensor, kl_coef: float, device,
     return {k: v / len(frames) for k, v in tot.items()}
 
 
-@torch.no_grad()
-def save_reconstructions(model: GTVAE, frames: torch.Tensor, path: Path, device, n: int = 8) -> None:
-    """PNG with n rows: input G_t | reconstruction (eval mode, latent mean)."""
+def save_grid_rows(columns: list[torch.Tensor], titles: list[str], path: Path) -> None:
+    """PNG of grids in [0, 1]: one column per tensor (n, H, W), one row per sample."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    model.eval()
-    idx = torch.linspace(0, len(frames) - 1, n).long()
-    x = frames[idx].to(device).float() * 0.5
-    recon = model(x)[0].cpu()
-    fig, ax = plt.subplots(n, 2, figsize=(4, 2 * n))
-    for r in range(n):
-        for c, img in enumerate((x[r, 0].cpu(), recon[r, 0])):
-            ax[r, c].imshow(img.numpy(), origin="lower", cmap="gray_r", vmin=0, vmax=1)
+    n = len(columns[0])
+    fig, ax = plt.subplots(n, len(columns), figsize=(2 * len(columns), 2 * n), squeeze=False)
+    for c, (col, title) in enumerate(zip(columns, titles)):
+        for r in range(n):
+            ax[r, c].imshow(col[r].cpu().numpy(), origin="lower", cmap="gray_r", vmin=0, vmax=1)
             ax[r, c].set_xticks([])
             ax[r, c].set_yticks([])
-    ax[0, 0].set_title("input G_t")
-    ax[0, 1].set_title("reconstruction")
+        ax[0, c].set_title(title, fontsize=9)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=80)
@@ -109,14 +104,41 @@ def save_reconstructions(model: GTVAE, frames: torch.Tensor, path: Path, device,
     atomic_write_bytes(path, buf.getvalue())
 
 
-def save_gt_vae(model: GTVAE, path: Path, **meta) -> None:
-    state = model.state_dict()
+@torch.no_grad()
+def save_reconstructions(model: GTVAE, frames: torch.Tensor, path: Path, device, n: int = 8) -> None:
+    """PNG with n rows: input G_t | reconstruction (eval mode, latent mean)."""
+    model.eval()
+    idx = torch.linspace(0, len(frames) - 1, n).long()
+    x = frames[idx].to(device).float() * 0.5
+    recon = model(x)[0]
+    save_grid_rows([x[:, 0], recon[:, 0]], ["input G_t", "reconstruction"], path)
+
+
+def save_weights(state: dict, path: Path, what: str, key: str, **meta) -> None:
+    """Writes {key: state, **meta} atomically, refusing non-finite weights."""
     if not all(torch.isfinite(v).all() for v in state.values() if v.is_floating_point()):
-        raise RuntimeError("GT-VAE weights are not finite: checkpoint not written")
+        raise RuntimeError(f"{what} weights are not finite: checkpoint not written")
     buf = io.BytesIO()
-    torch.save({"model": state, "channels": list(model.channels), "latent_dim": model.latent_dim,
-                **meta}, buf)
+    torch.save({key: state, **meta}, buf)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def save_gt_vae(model: GTVAE, path: Path, **meta) -> None:
+    save_weights(model.state_dict(), path, "GT-VAE", "model", channels=list(model.channels),
+                 latent_dim=model.latent_dim, **meta)
+
+
+def prepare_run(cfg: Config, out: Path, prog: str) -> torch.device:
+    """Output folder with the resolved config, seed, torch threads; returns the device."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        save_config(cfg, out / "config.yaml")
+    except OSError as e:
+        raise SystemExit(f"{prog}: output folder {out} is not writable: {e.strerror or e}")
+    torch.manual_seed(cfg.train.seed)
+    if cfg.train.torch_threads:
+        torch.set_num_threads(cfg.train.torch_threads)
+    return resolve_device(cfg.train.device)
 
 
 def main(argv=None) -> int:
@@ -129,15 +151,7 @@ def main(argv=None) -> int:
     cfg = load_config([args.config], overrides)
     pc = cfg.pretrain
     out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        save_config(cfg, out / "config.yaml")
-    except OSError as e:
-        raise SystemExit(f"pas.pretrain: output folder {out} is not writable: {e.strerror or e}")
-    torch.manual_seed(cfg.train.seed)
-    if cfg.train.torch_threads:
-        torch.set_num_threads(cfg.train.torch_threads)
-    device = resolve_device(cfg.train.device)
+    device = prepare_run(cfg, out, "pas.pretrain")
 
     t0 = time.perf_counter()
     data = {name: collect_gt_frames(cfg, episodes, seed)

@@ -46,6 +46,7 @@ from pas.ppo import (RewardScaler, RolloutStorage, compute_gae, estimation_loss,
                      normalize_advantages, pas_matching_loss, policy_loss, teacher_loss,
                      teacher_weight, value_loss)
 from pas.ppo.storage import grid_to_float
+from pas.pretrain_encoder import load_encoder_init
 
 __all__ = ["main", "run_episodes", "save_checkpoint", "PROGRESS_FIELDS"]
 
@@ -350,6 +351,23 @@ def main(argv=None) -> int:
             (out / ".gt_vae.pt.tmp").replace(out / "gt_vae.pt")
         cfg = replace(cfg, ppo=replace(cfg.ppo, gt_vae="gt_vae.pt"))
         agent.config = cfg
+    # The optional warm-started PaS encoder (ours) travels with the run too.
+    if ppo.encoder_init and not resume:
+        src = resolve_path(ppo.encoder_init, None)
+        try:
+            enc_info = load_encoder_init(model.encoder, src)
+        except (ConfigError, FileNotFoundError) as e:
+            raise SystemExit(f"pas.train: ppo.encoder_init: {e}") from None
+        if src.resolve() != (out / "pas_encoder.pt").resolve():
+            shutil.copyfile(src, out / ".pas_encoder.pt.tmp")
+            (out / ".pas_encoder.pt.tmp").replace(out / "pas_encoder.pt")
+        cfg = replace(cfg, ppo=replace(cfg.ppo, encoder_init="pas_encoder.pt"))
+        agent.config = cfg
+        print(f"pas.train: PaS encoder from {src} (epoch {enc_info.get('epoch')}, validation "
+              f"matching loss {enc_info.get('val_pas', float('nan')):.4f})")
+    if ppo.freeze_encoder and not (ppo.encoder_init or args.init_from or resume):
+        raise SystemExit("pas.train: ppo.freeze_encoder would freeze a random encoder: set "
+                         "ppo.encoder_init (python -m pas.pretrain_encoder) or --init-from")
     init_info = None
     if args.init_from and resume:
         print("pas.train: --init-from is ignored with --resume (latest.pt has the weights)",
@@ -373,16 +391,23 @@ def main(argv=None) -> int:
     # A scheduled log-std (ours) is set before every update and never trained.
     scheduled_std = ppo.log_std_schedule == "linear"
     model.log_std.requires_grad_(not scheduled_std)
-    optimizer = torch.optim.Adam(model.policy_parameters(), lr=ppo.learning_rate, eps=ppo.adam_eps)
+    # A frozen encoder (ours) is left out of the optimizer altogether.
+    frozen = ppo.freeze_encoder
+    enc_ids = {id(p) for p in model.encoder.parameters()}
+    trained = [p for p in model.policy_parameters() if not (frozen and id(p) in enc_ids)]
+    if frozen:
+        model.encoder.requires_grad_(False)
+    optimizer = torch.optim.Adam(trained, lr=ppo.learning_rate, eps=ppo.adam_eps)
     # Gradient clipping: one global norm (upstream). When the encoder runs in only some epochs
     # (encoder_epochs > 0) it is clipped apart from the rest, so that its large auxiliary
     # gradients do not scale the policy's gradient down.
-    if ppo.encoder_epochs == 0:
-        clip_groups = [model.policy_parameters()]
+    if frozen:
+        clip_groups = [trained]
+    elif ppo.encoder_epochs == 0:
+        clip_groups = [trained]
     else:
-        enc = {id(p) for p in model.encoder.parameters()}
         clip_groups = [list(model.encoder.parameters()),
-                       [p for p in model.policy_parameters() if id(p) not in enc]]
+                       [p for p in trained if id(p) not in enc_ids]]
     # The optional privileged teacher (ours): the ORCA robot labels every state the policy visits.
     teacher = ppo.teacher != "none" and ppo.teacher_coef > 0
     if ppo.teacher != "none" and not teacher:
@@ -450,7 +475,8 @@ def main(argv=None) -> int:
     obs, _ = envs.reset(seed=env_seed_base)
     hidden = agent.initial_state(N)
     episode_start = torch.ones(N, device=device)
-    if not resume and init_info is None:  # BatchNorm statistics of the very first observations
+    if not resume and init_info is None and not ppo.encoder_init:
+        # BatchNorm statistics of the very first observations (a warm-started encoder has its own)
         model.refresh_norm_stats(grid_to_float(torch.as_tensor(obs[key][:, -C:], device=device)),
                                  reset=True)
     recent = collections.deque(maxlen=100)  # (code, return, length) of finished episodes
@@ -557,7 +583,7 @@ def main(argv=None) -> int:
                                    ppo.gamma, ppo.gae_lambda)
             storage.advantages.copy_(normalize_advantages(adv) if ppo.norm_adv else adv)
             storage.returns.copy_(ret)
-            if vae:  # the PaS target: frozen GT-VAE mean latent of the current G_t
+            if vae and not frozen:  # the PaS target: frozen GT-VAE mean latent of the current G_t
                 # In chunks of ~128 frames: ~30% faster than one batch of all on a CPU (cache).
                 gts = storage.gt.reshape(T * N, 1, g, g)
                 storage.gt_latent.copy_(torch.cat([model.gt_latent(grid_to_float(c))
@@ -569,7 +595,8 @@ def main(argv=None) -> int:
             for epoch in range(ppo.update_epochs):
                 # The encoder runs (and learns) in the first encoder_epochs epochs; later epochs
                 # reuse the latents acted on -- every epoch when 0 (paper).
-                run_encoder = ppo.encoder_epochs == 0 or epoch < ppo.encoder_epochs
+                run_encoder = not frozen and (ppo.encoder_epochs == 0
+                                              or epoch < ppo.encoder_epochs)
                 skip = () if run_encoder else ("grid", "gt")
                 for mb in storage.minibatches(ppo.num_minibatches, perm_gen, skip=skip):
                     Tm, B = mb["state"].shape[:2]
@@ -631,8 +658,9 @@ def main(argv=None) -> int:
             # Every norm_refresh_stride-th step of every env (the quick preset: a quarter of the
             # frames, batch statistics within 0.03 sd / 8% of the whole rollout's, measured by
             # bench/norm_refresh_subsample.py).
-            sub = storage.grid[::ppo.norm_refresh_stride]
-            model.refresh_norm_stats(grid_to_float(sub.reshape(-1, C, g, g)))
+            if not frozen:
+                sub = storage.grid[::ppo.norm_refresh_stride]
+                model.refresh_norm_stats(grid_to_float(sub.reshape(-1, C, g, g)))
             if ema is not None:
                 ema.update_parameters(model)
         update += 1
@@ -665,7 +693,7 @@ def main(argv=None) -> int:
             played_agent = ema_agent if ema is not None else agent
             played = played_agent.model
             with timer("validation"):
-                if ema is not None:
+                if ema is not None and not frozen:
                     # BatchNorm statistics of the averaged weights, from the whole last rollout
                     with torch.no_grad():
                         played.refresh_norm_stats(

@@ -73,6 +73,7 @@ class GaussianEncoder(nn.Module):
                  latent_dim: int = 128):
         super().__init__()
         self.in_channels = int(in_channels)
+        self.channels = tuple(int(c) for c in channels)
         self.latent_dim = int(latent_dim)
         self.trunk = conv_blocks(in_channels, channels)
         flat = channels[-1] * conv_out_size(GRID_SIZE, len(channels)) ** 2

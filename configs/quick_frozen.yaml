@@ -1,0 +1,12 @@
+# The quick preset with a warm-started, frozen PaS encoder (ours, not the paper's end-to-end
+# encoder; docs/learning.md, "Seventh round"). Applied on top of configs/quick.yaml:
+#   python -m pas.pretrain_encoder --config configs/quick.yaml \
+#       --config configs/pas_encoder_quick.yaml --out runs/pas_encoder_quick
+#   python -m pas.train --config configs/quick.yaml --config configs/quick_frozen.yaml \
+#       --out runs/quick_frozen
+# The encoder has learnt the PaS matching loss before RL starts, so PPO reads informative latents
+# from its first update; frozen, it costs nothing in the update (no encoder epoch, PaS targets
+# or BatchNorm refresh), which leaves the GRU and heads to the whole budget.
+ppo:
+  encoder_init: runs/pas_encoder_quick/pas_encoder.pt
+  freeze_encoder: true
