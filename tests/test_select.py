@@ -95,6 +95,17 @@ def test_select_installs_the_winner_and_keeps_the_old_best(run):
         assert (run / "best_val.pt").read_bytes() == kept
 
 
+def test_candidates_offer_trained_and_averaged_weights_of_the_same_step(tmp_path):
+    (tmp_path / "top").mkdir()
+    averaged = _payload(500, 0.8) | {"ema_decay": 0.98}
+    torch.save(averaged, tmp_path / "best.pt")
+    torch.save(averaged, tmp_path / "top" / "step_000000500.pt")
+    torch.save(_payload(500, 0.7), tmp_path / "latest.pt")  # the trained weights
+    found = candidates(tmp_path)
+    assert [(p.name, bool(c.get("ema_decay"))) for p, c in found] == \
+        [("latest.pt", False), ("best.pt", True)]
+
+
 def test_select_refuses_test_seeds_and_non_runs(run, tmp_path):
     with pytest.raises(SystemExit, match="overlap the test seeds 1000..1499"):
         select(run, episodes=10, seed_base=995, progress=False)

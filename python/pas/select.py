@@ -65,15 +65,19 @@ def _load(path: Path) -> dict:
 
 
 def candidates(run: Path) -> list[tuple[Path, dict]]:
-    """One checkpoint per training step, in step order; best.pt wins a duplicate step (it holds
-    the validation numbers), then best_val.pt, top/ and latest.pt."""
+    """One checkpoint per training step and kind of weights, in step order; best.pt wins a
+    duplicate (it holds the validation numbers), then best_val.pt, top/ and latest.pt.
+
+    With ``train.ema_decay`` the validated files hold the averaged weights (marked
+    ``ema_decay``) and latest.pt the trained ones, so both are offered at the last step."""
     files = [run / "best.pt", run / "best_val.pt", *sorted((run / "top").glob("step_*.pt")),
              run / "latest.pt"]
-    seen: dict[int, tuple[Path, dict]] = {}
+    seen: dict[tuple[int, bool], tuple[Path, dict]] = {}
     for f in files:
         if f.is_file():
             ckpt = _load(f)
-            seen.setdefault(int(ckpt["global_step"]), (f, ckpt))
+            averaged = bool(ckpt.get("ema_decay"))
+            seen.setdefault((int(ckpt["global_step"]), averaged), (f, ckpt))
     return [seen[k] for k in sorted(seen)]
 
 
