@@ -10,3 +10,7 @@
 ppo:
   encoder_init: runs/pas_encoder_quick/pas_encoder.pt
   freeze_encoder: true
+  total_steps: 1300000            # ~1 h here at ~355 frames/s (quick.yaml: 1e6 at ~265)
+train:
+  val_interval: 60                # ~30k steps: a 100-episode validation costs 20-30 s, as much
+                                  # as 30 of these cheaper updates

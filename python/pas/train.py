@@ -683,10 +683,12 @@ def main(argv=None) -> int:
                **stats, "log_std": float(model.log_std.detach().mean()), "lr": lr,
                "teacher_coef": w_teacher,
                "nonfinite_skips": nonfinite_total}
-        bar.set_postfix(sps=f"{fps:.0f}", succ=f"{row['success_rate'] or 0:.2f}",
-                        pl=f"{stats.get('policy_loss', 0):.3f}",
-                        vl=f"{stats.get('value_loss', 0):.2f}",
-                        pas=f"{stats.get('pas_loss', 0):.3f}", refresh=False)
+        postfix = {"sps": f"{fps:.0f}", "succ": f"{row['success_rate'] or 0:.2f}",
+                   "pl": f"{stats.get('policy_loss', 0):.3f}",
+                   "vl": f"{stats.get('value_loss', 0):.2f}"}
+        if "pas_loss" in stats:  # not with a frozen encoder
+            postfix["pas"] = f"{stats['pas_loss']:.3f}"
+        bar.set_postfix(postfix, refresh=False)
 
         validate = update % tc.val_interval == 0 or update == num_updates
         if validate:
