@@ -11,6 +11,7 @@ logged episode returns, validation and evaluation keep the paper's reward.
 from __future__ import annotations
 
 import numpy as np
+from gymnasium.wrappers.utils import RunningMeanStd
 
 __all__ = ["RewardScaler"]
 
@@ -19,7 +20,8 @@ class RewardScaler:
     """Running variance of R_t = gamma * R_{t-1} + r_t per env, reset at every episode end.
 
     ``scale(reward, done)`` returns ``reward / sqrt(var + eps)`` where ``var`` includes this step's
-    returns (parallel Welford update over the envs).
+    returns (gymnasium's ``RunningMeanStd``, the statistics of its ``NormalizeReward``, here
+    with no prior count, so that the variance is exactly that of the returns seen).
     """
 
     def __init__(self, num_envs: int, gamma: float, eps: float = 1e-8):
@@ -29,21 +31,17 @@ class RewardScaler:
             raise ValueError(f"RewardScaler: gamma must be in [0, 1], got {gamma}")
         self.gamma, self.eps = float(gamma), float(eps)
         self.returns = np.zeros(num_envs, np.float64)
-        self.count, self.mean, self.var = 0, 0.0, 0.0
+        self._rms = RunningMeanStd(epsilon=0.0, shape=())
+        self._rms.var = np.zeros((), np.float64)
+
+    count = property(lambda self: int(round(float(self._rms.count))))
+    mean = property(lambda self: float(self._rms.mean))
+    var = property(lambda self: float(self._rms.var))
 
     @property
     def std(self) -> float:
         """The divisor applied to the rewards now."""
         return float(np.sqrt(self.var + self.eps))
-
-    def _update(self, x: np.ndarray) -> None:
-        n = x.size
-        m, v = float(x.mean()), float(x.var())
-        total = self.count + n
-        delta = m - self.mean
-        self.var = (self.var * self.count + v * n + delta * delta * self.count * n / total) / total
-        self.mean += delta * n / total
-        self.count = total
 
     def scale(self, reward: np.ndarray, done: np.ndarray) -> np.ndarray:
         reward = np.asarray(reward, np.float64)
@@ -51,7 +49,7 @@ class RewardScaler:
             raise ValueError(f"RewardScaler: expected {self.returns.shape[0]} rewards, "
                              f"got shape {reward.shape}")
         self.returns = self.returns * self.gamma + reward
-        self._update(self.returns)
+        self._rms.update(self.returns)
         out = reward / self.std
         self.returns[np.asarray(done, bool)] = 0.0
         return out
@@ -66,5 +64,6 @@ class RewardScaler:
             raise ValueError(f"RewardScaler: saved state has {returns.size} envs, "
                              f"this run {self.returns.size}")
         self.returns = returns
-        self.count, self.mean, self.var = int(state["count"]), float(state["mean"]), \
-            float(state["var"])
+        self._rms.count = float(state["count"])
+        self._rms.mean = np.float64(state["mean"])
+        self._rms.var = np.float64(state["var"])
