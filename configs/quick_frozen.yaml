@@ -7,6 +7,8 @@
 # The encoder has learnt the PaS matching loss before RL starts, so PPO reads informative latents
 # from its first update; frozen, it costs nothing in the update (no encoder epoch, PaS targets
 # or BatchNorm refresh), which leaves the GRU and heads to the whole budget.
+# Measured (seventh round): much better PaS estimates, but a worse policy than quick.yaml's
+# end-to-end encoder in the same hour (test success 66.6% against 76.6%); not a recommended preset.
 ppo:
   encoder_init: runs/pas_encoder_quick/pas_encoder.pt
   freeze_encoder: true
