@@ -401,9 +401,7 @@ def main(argv=None) -> int:
     # Gradient clipping: one global norm (upstream). When the encoder runs in only some epochs
     # (encoder_epochs > 0) it is clipped apart from the rest, so that its large auxiliary
     # gradients do not scale the policy's gradient down.
-    if frozen:
-        clip_groups = [trained]
-    elif ppo.encoder_epochs == 0:
+    if frozen or ppo.encoder_epochs == 0:
         clip_groups = [trained]
     else:
         clip_groups = [list(model.encoder.parameters()),
