@@ -34,7 +34,7 @@ from pas.config import Config, ConfigError, atomic_write_bytes, config_to_dict, 
 from pas.envs import CrowdVectorEnv
 from pas.models.vae import GTVAE, elbo_loss
 
-__all__ = ["collect_gt_frames", "evaluate_vae", "main"]
+__all__ = ["collect_frames", "collect_gt_frames", "evaluate_vae", "main"]
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -48,9 +48,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def collect_gt_frames(cfg: Config, episodes: int, seed_base: int, num_envs: int = 50) -> torch.Tensor:
-    """G_t codes (M, 1, H, W) uint8 (0 free, 2 occupied) from `episodes` ORCA-driven episodes on
-    seeds seed_base .. seed_base + episodes - 1 (each exactly once)."""
+def collect_frames(cfg: Config, episodes: int, seed_base: int, keep: dict[str, int],
+                   num_envs: int = 50) -> dict[str, torch.Tensor]:
+    """Grids from `episodes` episodes driven by the ORCA robot (``pretrain.driver``) on seeds
+    seed_base .. seed_base + episodes - 1 (each exactly once), every step from an episode's
+    first observation to the one before its end. keep: observation key -> how many of its
+    newest frames, e.g. {"gt": 1}; each comes back as uint8 codes (M, frames, H, W)."""
     n = max(d for d in range(1, min(episodes, num_envs) + 1) if episodes % d == 0)
     per_env = episodes // n
     env = CrowdVectorEnv(n, cfg.env, seed_base=seed_base, copy=False)
@@ -58,14 +61,21 @@ def collect_gt_frames(cfg: Config, episodes: int, seed_base: int, num_envs: int 
     orca = config_to_dict(cfg.robot_orca)
     ground_truth = cfg.pretrain.driver == "gt-orca"
     count = np.zeros(n, np.int64)
-    frames = []
+    frames: dict[str, list] = {k: [] for k in keep}
     while (count < per_env).any():
         active = count < per_env
-        frames.append(obs["gt"][active, -1:].copy())
+        for k, c in keep.items():
+            frames[k].append(obs[k][active, -c:].copy())
         obs, _, term, trunc, _ = env.step(env.orca_actions(ground_truth, orca))
         count += term | trunc
     env.close()
-    return torch.from_numpy(np.concatenate(frames))
+    return {k: torch.from_numpy(np.concatenate(v)) for k, v in frames.items()}
+
+
+def collect_gt_frames(cfg: Config, episodes: int, seed_base: int, num_envs: int = 50) -> torch.Tensor:
+    """G_t codes (M, 1, H, W) uint8 (0 free, 2 occupied) from `episodes` ORCA-driven episodes on
+    seeds seed_base .. seed_base + episodes - 1 (each exactly once)."""
+    return collect_frames(cfg, episodes, seed_base, {"gt": 1}, num_envs)["gt"]
 
 
 @torch.no_grad()
@@ -141,14 +151,19 @@ def prepare_run(cfg: Config, out: Path, prog: str) -> torch.device:
     return resolve_device(cfg.train.device)
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def cli_overrides(args: argparse.Namespace) -> list[str]:
+    """--set, --epochs and --device as config overrides."""
     overrides = list(args.set)
     if args.epochs is not None:
         overrides.append(f"pretrain.epochs={args.epochs}")
     if args.device is not None:
         overrides.append(f"train.device={args.device}")
-    cfg = load_config([args.config], overrides)
+    return overrides
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    cfg = load_config([args.config], cli_overrides(args))
     pc = cfg.pretrain
     out = Path(args.out)
     device = prepare_run(cfg, out, "pas.pretrain")

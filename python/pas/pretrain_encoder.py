@@ -32,18 +32,16 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from pas.agent import load_gt_vae_weights, resolve_path
-from pas.config import Config, ConfigError, atomic_write_bytes, config_to_dict, load_config
-from pas.envs import CrowdVectorEnv
+from pas.config import Config, ConfigError, atomic_write_bytes, load_config
 from pas.models import input_channels
 from pas.models.encoders import PaSEncoder
 from pas.models.vae import GTVAE
 from pas.ppo.loss import kl_loss, pas_matching_loss
 from pas.ppo.storage import grid_to_float
-from pas.pretrain import prepare_run, save_grid_rows, save_weights
+from pas.pretrain import cli_overrides, collect_frames, prepare_run, save_grid_rows, save_weights
 
 __all__ = ["collect_pairs", "load_encoder_init", "main"]
 
@@ -62,27 +60,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def collect_pairs(cfg: Config, episodes: int, seed_base: int,
-                  num_envs: int = 50) -> tuple[torch.Tensor, torch.Tensor]:
-    """(O_t codes (M, T_O, H, W), G_t codes (M, 1, H, W)), uint8, from `episodes` ORCA-driven
-    episodes on seeds seed_base .. seed_base + episodes - 1 (each exactly once)."""
-    c = input_channels(cfg)
-    n = max(d for d in range(1, min(episodes, num_envs) + 1) if episodes % d == 0)
-    per_env = episodes // n
-    env = CrowdVectorEnv(n, cfg.env, seed_base=seed_base, copy=False)
-    obs, _ = env.reset()
-    orca = config_to_dict(cfg.robot_orca)
-    ground_truth = cfg.pretrain.driver == "gt-orca"
-    count = np.zeros(n, np.int64)
-    grids, gts = [], []
-    while (count < per_env).any():
-        active = count < per_env
-        grids.append(obs["grid"][active, -c:].copy())
-        gts.append(obs["gt"][active, -1:].copy())
-        obs, _, term, trunc, _ = env.step(env.orca_actions(ground_truth, orca))
-        count += term | trunc
-    env.close()
-    return torch.from_numpy(np.concatenate(grids)), torch.from_numpy(np.concatenate(gts))
+def collect_pairs(cfg: Config, episodes: int, seed_base: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(O_t codes (M, T_O, H, W), G_t codes (M, 1, H, W)), uint8, of the same steps of
+    `episodes` ORCA-driven episodes (see ``pas.pretrain.collect_frames``)."""
+    f = collect_frames(cfg, episodes, seed_base, {"grid": input_channels(cfg), "gt": 1})
+    return f["grid"], f["gt"]
 
 
 @torch.no_grad()
@@ -147,12 +129,7 @@ def load_encoder_init(encoder: torch.nn.Module, path: str | Path) -> dict:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    overrides = list(args.set)
-    if args.epochs is not None:
-        overrides.append(f"pretrain.epochs={args.epochs}")
-    if args.device is not None:
-        overrides.append(f"train.device={args.device}")
-    cfg = load_config(args.config, overrides)
+    cfg = load_config(args.config, cli_overrides(args))
     if cfg.model.encoder != "vae" or cfg.model.grid_input != "obs":
         raise SystemExit(f"pas.pretrain_encoder: method {cfg.method} has no PaS encoder "
                          f"(model.encoder vae on obs grids)")
