@@ -54,6 +54,38 @@ def test_cli_tiny_run_writes_spec_json_and_config(tmp_path, method):
                                                            f"{method}.json"]
 
 
+def test_episodes_csv_agrees_with_the_summary(tmp_path):
+    import csv
+    out, rows_file = tmp_path / "r.json", tmp_path / "per" / "episodes.csv"
+    r = run_cli("pas.evaluate", "--method", "obs-orca", "--episodes", "12", "--num-envs", "5",
+                "--no-is", "--out", str(out), "--episodes-csv", str(rows_file))
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())
+    rows = list(csv.DictReader(rows_file.open()))
+    from pas.evaluate import EPISODE_COLUMNS
+    assert tuple(rows[0]) == EPISODE_COLUMNS
+    assert [int(x["seed"]) for x in rows] == list(range(1000, 1012))
+    outcome = [x["outcome"] for x in rows]
+    assert outcome.count("success") == res["successes"]
+    assert [int(x["seed"]) for x in rows if x["outcome"] == "collision"] == res["collision_seeds"]
+    assert sum(int(x["steps"]) for x in rows) == res["steps"]
+    for x in rows:
+        gap, closest = float(x["final_gap_m"]), float(x["min_gap_m"])
+        assert closest <= gap
+        if x["outcome"] == "success":  # within the robot radius of the goal, untouched
+            assert float(x["final_goal_dist_m"]) < 0.3 and gap >= 0
+        if x["outcome"] == "collision":  # the last step made the contact
+            assert gap < 0 and closest == gap
+        assert 0 <= float(x["final_speed_mps"]) <= 2.0 + 1e-4
+    # An unwritable CSV path fails before any episode is played, and writes nothing.
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = run_cli("pas.evaluate", "--method", "obs-orca", "--episodes", "3", "--out",
+                str(tmp_path / "r2.json"), "--episodes-csv", str(blocker / "e.csv"))
+    assert r.returncode != 0 and "--episodes-csv" in r.stderr
+    assert not (tmp_path / "r2.json").exists()
+
+
 def test_results_do_not_depend_on_batch_size():
     from pas.evaluate import OrcaPolicy, run_evaluation
     cfg = load_config([], ["method=obs-orca"])

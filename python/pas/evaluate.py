@@ -19,14 +19,18 @@ episode whatever the batch size, so results do not depend on ``--num-envs``.
 Output: the JSON of SPEC section 5 (rates in [0, 1], times in s, lengths in m, each with ``*_se``),
 swept collisions, the image similarity ``is_obs_*`` of the raw observation grid (and ``is_est_*``
 of the decoded estimate for VAE checkpoints) on every step, the wall time, the command and the
-config hash; the resolved config goes beside it (``<out stem>.config.yaml``). Both files are
-written atomically; bad arguments, a bad config or an unwritable output path fail before any work.
+config hash; the resolved config goes beside it (``<out stem>.config.yaml``). ``--episodes-csv``
+adds one row per episode (``EPISODE_COLUMNS``): its outcome and length, and the robot's distance
+to the goal, speed and gap to the nearest human after its last step, which says where timed-out
+episodes stall. The files are written atomically; bad arguments, a bad config or an unwritable output path fail before any work.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import datetime as _dt
+import io
 import json
 import math
 import os
@@ -113,10 +117,20 @@ def make_policy(method: str, cfg: Config, agent=None):
 # ---- the evaluation loop ------------------------------------------------------------------------
 
 
+# One row per episode of ``--episodes-csv``: how it ended, and where (the robot state after its
+# last step, before the env resets).
+EPISODE_COLUMNS = ("seed", "outcome", "steps", "time_s", "path_length_m", "discomfort_steps",
+                   "swept_collision", "final_goal_dist_m", "final_speed_mps", "final_gap_m",
+                   "min_gap_m")
+
+
 def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: int | None = None,
                    num_envs: int | None = None, compute_is: bool = True, is_stride: int = 1,
-                   progress: bool = True) -> dict[str, Any]:
+                   progress: bool = True, per_episode: list | None = None) -> dict[str, Any]:
     """Plays the test seeds and returns the metrics dict (no I/O besides the progress bar).
+
+    With a list as ``per_episode``, one dict per counted episode is appended to it, in seed
+    order (``EPISODE_COLUMNS``): where and how each episode ended.
 
     episodes / seed_base / num_envs default to ``cfg.eval``. The IS is computed on the observation
     every action is taken on (t = 0 .. T-1 of each counted episode, as upstream), or on every
@@ -138,9 +152,11 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
     seeds = seed_base + np.arange(n, dtype=np.int64)
     episode_start = np.ones(n, bool)
     t_episode = np.zeros(n, np.int64)  # steps into the current episode of each env
+    min_gap = np.full(n, np.inf)        # closest surface gap to a human so far, per env
     acc_obs = ISAccumulator(n)
     acc_est = ISAccumulator(n)
     records: dict[int, tuple] = {}
+    ends: dict[int, tuple] = {}  # seed -> (goal distance, speed, gap, closest gap) at the end
     steps = 0
     bar = None
     if progress:
@@ -163,6 +179,7 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
             obs, _, term, trunc, info = env.step(actions)
             steps += n  # every env stepped, counted or not
             done = term | trunc
+            np.minimum(min_gap, info["min_dist"], out=min_gap)
             t_episode += 1
             t_episode[done] = 0
             if done.any():
@@ -177,11 +194,17 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
                         records[s] = (int(info["code"][i]), int(ep["l"][i]),
                                       float(ep["path_length"][i]), int(ep["discomfort_steps"][i]),
                                       bool(ep["swept_collision"][i]))
+                        if per_episode is not None:
+                            final = info["final_obs"]["state"][i]
+                            ends[s] = (float(np.hypot(final[0], final[1])),
+                                       float(np.hypot(final[2], final[3])),
+                                       float(info["min_dist"][i]), float(min_gap[i]))
                         if bar is not None:
                             bar.update(1)
                     acc_obs.finish(i, keep)
                     acc_est.finish(i, keep)
                     seeds[i] += n
+                    min_gap[i] = np.inf
             episode_start = done
     finally:
         if bar is not None:
@@ -198,6 +221,15 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
         if acc_est.steps:
             out.update(acc_est.summary("is_est_"))
         out["is_stride"] = is_stride
+    if per_episode is not None:
+        names = {_core.INFO_SUCCESS: "success", _core.INFO_COLLISION: "collision",
+                 _core.INFO_TIMEOUT: "timeout"}
+        dt = cfg.env.scenario.time_step
+        for s in order:
+            c, l, pl, dsc, sw = records[s]
+            per_episode.append(dict(zip(EPISODE_COLUMNS, (
+                s, names.get(c, str(c)), l, round(l * dt, 4), round(pl, 4), dsc, int(sw),
+                *(round(v, 4) for v in ends[s])))))
     out["collision_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_COLLISION]
     out["timeout_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_TIMEOUT]
     out["seed_base"] = seed_base
@@ -276,6 +308,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-is", action="store_true", help="skip the image similarity")
     p.add_argument("--is-stride", type=_positive_int, default=1, metavar="K",
                    help="IS on every K-th step of each episode (default 1: every step)")
+    p.add_argument("--episodes-csv", metavar="FILE.csv",
+                   help="also write one row per episode: outcome, length, and the robot's goal "
+                        "distance, speed and gap to the nearest human at its end")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -331,6 +366,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = Path(args.out)
     cfg_out = config_path_for(out)
     check_writable(out)
+    episodes_csv = Path(args.episodes_csv) if args.episodes_csv else None
+    if episodes_csv is not None:
+        check_writable(episodes_csv, "--episodes-csv")
     if cfg_out.is_dir():
         raise SystemExit(f"error: --out {out}: {cfg_out} is a folder")
 
@@ -359,8 +397,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     method = cfg.method
     policy = make_policy(method, cfg, agent)
     t0, c0 = time.perf_counter(), time.process_time()
+    rows: list | None = [] if episodes_csv is not None else None
     result = run_evaluation(cfg, policy, compute_is=not args.no_is, is_stride=args.is_stride,
-                            progress=not args.quiet)
+                            progress=not args.quiet, per_episode=rows)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     result.update(
         method=method,
@@ -377,10 +416,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     save_config(cfg, cfg_out)
     atomic_write_bytes(out, (json.dumps(result, indent=2) + "\n").encode())
+    if episodes_csv is not None:
+        text = io.StringIO()
+        w = csv.DictWriter(text, fieldnames=EPISODE_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        episodes_csv.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(episodes_csv, text.getvalue().encode())
 
     from pas.table import format_table
     print(format_table([result]))
-    print(f"\n{result['episodes']} episodes in {wall:.1f} s -> {out} (config: {cfg_out})")
+    print(f"\n{result['episodes']} episodes in {wall:.1f} s -> {out} (config: {cfg_out})"
+          + (f", per episode: {episodes_csv}" if episodes_csv is not None else ""))
     return 0
 
 
