@@ -175,6 +175,25 @@ def test_linear_log_std_schedule_is_set_not_trained(tmp_path):
         pytest.approx([0.0, -0.5, -1.0], abs=1e-6)
 
 
+def test_target_kl_ends_the_epochs_early_and_is_inert_when_never_reached(tmp_path):
+    rows = {}
+    for name, target in (("off", "0.0"), ("loose", "1000.0"), ("tight", "1e-12")):
+        out = tmp_path / name
+        r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),
+                 "--total-steps", "240", "--set", *TRAIN_TINY, f"ppo.target_kl={target}")
+        assert r.returncode == 0, r.stderr[-2000:]
+        rows[name] = _rows(out / "progress.csv")
+    # 2 epochs x 2 minibatches per update unless stopped
+    assert [int(x["grad_steps"]) for x in rows["off"]] == [4, 4]
+    keys = ("policy_loss", "value_loss", "approx_kl", "grad_steps", "success_rate")
+    assert [[x[k] for k in keys] for x in rows["loose"]] == \
+        [[x[k] for k in keys] for x in rows["off"]]  # a bound never reached changes nothing
+    # The first minibatch is scored against the very policy that acted (KL about 0); after a
+    # step the next one is past any tiny bound, so at most one step is taken per update.
+    assert all(int(x["grad_steps"]) <= 1 for x in rows["tight"])
+    assert rows["tight"][1]["policy_loss"] != rows["off"][1]["policy_loss"]
+
+
 def test_train_obs_fe(tmp_path):
     out = tmp_path / "fe"
     r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out), "--total-steps",

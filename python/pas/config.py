@@ -197,6 +197,8 @@ class PPOConfig:
     adam_eps: float = _f(1e-5, "Adam epsilon", lo=0, lo_open=True)
     max_grad_norm: float = _f(0.5, "gradient clip (global norm)", lo=0, lo_open=True)
     norm_adv: bool = _f(True, "normalise advantages over the rollout")
+    target_kl: float = _f(0.0, "end an update's epochs early when a minibatch's approximate KL "
+                          "to the rollout policy exceeds 1.5 x this (0 = off, paper)", lo=0)
     total_steps: int = _f(15_000_000, "env steps to train for", lo=1)
     pas_coef: float = _f(1.0 / 180.0, "weight of the PaS loss ||z_G - z_O||^2 (element mean); "
                          "1/180 matches upstream's mean-then-divide-by-batch", lo=0)

@@ -54,7 +54,7 @@ PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", 
                    "timeout_rate", "episode_return", "episode_length", "train_reward",
                    "reward_scale",
                    "policy_loss", "value_loss", "entropy", "pas_loss", "kl", "est_loss",
-                   "approx_kl", "clipfrac", "log_std", "teacher_loss", "teacher_coef", "lr",
+                   "approx_kl", "clipfrac", "grad_steps", "log_std", "teacher_loss", "teacher_coef", "lr",
                    "nonfinite_skips", "val_success_rate", "val_collision_rate", "val_timeout_rate",
                    "val_return"]
 
@@ -590,7 +590,10 @@ def main(argv=None) -> int:
         # ---- PPO epochs over minibatches of whole-env sequences --------------------------------
         with timer("update"):
             sums, counts = collections.defaultdict(float), collections.defaultdict(int)
+            kl_stop = False
             for epoch in range(ppo.update_epochs):
+                if kl_stop:
+                    break
                 # The encoder runs (and learns) in the first encoder_epochs epochs; later epochs
                 # reuse the latents acted on -- every epoch when 0 (paper).
                 run_encoder = not frozen and (ppo.encoder_epochs == 0
@@ -604,6 +607,11 @@ def main(argv=None) -> int:
                                         latents=None if run_encoder else mb["latents"])
                     pg_loss, pstats = policy_loss(ev["logprob"], mb["logprobs"], mb["advantages"],
                                                   ppo.clip_coef)
+                    # Early stop (ours, off in the paper presets): the weights already moved the
+                    # policy this far from the one that acted; no more steps on this rollout.
+                    if ppo.target_kl > 0 and float(pstats["approx_kl"]) > 1.5 * ppo.target_kl:
+                        kl_stop = True
+                        break
                     v_loss = value_loss(ev["value"], mb["values"], mb["returns"], ppo.clip_coef,
                                         ppo.clip_vloss)
                     entropy = ev["entropy"].mean()
@@ -678,7 +686,8 @@ def main(argv=None) -> int:
                "episode_length": float(np.mean([l for _, _, l in recent])) if recent else "",
                "train_reward": reward_sum / (N * T),
                "reward_scale": scaler.std if scaler is not None else 1.0,
-               **stats, "log_std": float(model.log_std.detach().mean()), "lr": lr,
+               **stats, "grad_steps": counts["policy_loss"],
+               "log_std": float(model.log_std.detach().mean()), "lr": lr,
                "teacher_coef": w_teacher,
                "nonfinite_skips": nonfinite_total}
         postfix = {"sps": f"{fps:.0f}", "succ": f"{row['success_rate'] or 0:.2f}",
