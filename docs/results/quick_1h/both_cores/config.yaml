@@ -99,6 +99,12 @@ ppo:
   teacher: none
   teacher_coef: 0.0
   teacher_decay_steps: 0
+  time_penalty: 0.0
+  log_std_schedule: learned
+  final_log_std: -1.2
+  encoder_init: ''
+  freeze_encoder: false
+  norm_reward: false
 pretrain:
   train_episodes: 1000
   val_episodes: 100
@@ -130,3 +136,5 @@ train:
   val_interval: 30
   checkpoint_interval: 10
   max_nonfinite: 10
+  keep_top: 3
+  ema_decay: 0.0
