@@ -22,7 +22,8 @@ of the decoded estimate for VAE checkpoints) on every step, the wall time, the c
 config hash; the resolved config goes beside it (``<out stem>.config.yaml``). ``--episodes-csv``
 adds one row per episode (``EPISODE_COLUMNS``): its outcome and length, and the robot's distance
 to the goal, speed and gap to the nearest human after its last step, which says where timed-out
-episodes stall. The files are written atomically; bad arguments, a bad config or an unwritable output path fail before any work.
+episodes stall. The files are written atomically; bad arguments, a bad config or an unwritable
+output path fail before any work.
 """
 
 from __future__ import annotations

@@ -54,9 +54,9 @@ PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", 
                    "timeout_rate", "episode_return", "episode_length", "train_reward",
                    "reward_scale",
                    "policy_loss", "value_loss", "entropy", "pas_loss", "kl", "est_loss",
-                   "approx_kl", "clipfrac", "grad_steps", "log_std", "teacher_loss", "teacher_coef", "lr",
-                   "nonfinite_skips", "val_success_rate", "val_collision_rate", "val_timeout_rate",
-                   "val_return"]
+                   "approx_kl", "clipfrac", "grad_steps", "log_std", "teacher_loss",
+                   "teacher_coef", "lr", "nonfinite_skips", "val_success_rate",
+                   "val_collision_rate", "val_timeout_rate", "val_return"]
 
 
 def parse_args(argv=None) -> argparse.Namespace:
