@@ -214,7 +214,19 @@ def test_cli_checkpoint_with_a_random_agent(tmp_path):
     assert resolved.model.channels == (4, 4, 4, 4, 4)  # the checkpoint's config is the base
     assert resolved.env.scenario.max_steps == 15
     r = run_cli("pas.evaluate", "--checkpoint", str(tmp_path / "none"), "--out", str(out))
-    assert r.returncode != 0 and "not a folder" in r.stderr
+    assert r.returncode != 0 and "not a run folder or weights file" in r.stderr
+    # One weights file of the run (here a top/ candidate) instead of the folder's best.pt.
+    (run / "top").mkdir()
+    (run / "best.pt").rename(run / "top" / "step_000000030.pt")
+    r = run_cli("pas.evaluate", "--checkpoint", str(run / "top" / "step_000000030.pt"),
+                "--episodes", "3", "--num-envs", "3", "--set", "env.scenario.max_steps=15",
+                "--device", "cpu", "--threads", "1", "--out", str(tmp_path / "top.json"))
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "top.json").read_text())["success_rate"] == res["success_rate"]
+    stray = tmp_path / "stray.pt"
+    stray.write_bytes((run / "top" / "step_000000030.pt").read_bytes())
+    r = run_cli("pas.evaluate", "--checkpoint", str(stray), "--out", str(tmp_path / "s.json"))
+    assert r.returncode != 0 and "no config.yaml beside it" in r.stderr
 
 
 # ---- pas.table ----------------------------------------------------------------------------------

@@ -209,6 +209,12 @@ def test_load_agent_round_trip(tmp_path):
     b, _ = loaded.act(obs, loaded.initial_state(2), np.ones(2, bool))
     assert np.allclose(a, b, atol=1e-6)
     assert np.allclose(agent.decode(obs), loaded.decode(obs), atol=1e-6)
+    # A weights file in top/ finds the run's config one folder up.
+    (tmp_path / "top").mkdir()
+    (tmp_path / "best.pt").rename(tmp_path / "top" / "step_000000001.pt")
+    again = load_agent(tmp_path / "top" / "step_000000001.pt")
+    c, _ = again.act(obs, again.initial_state(2), np.ones(2, bool))
+    assert np.array_equal(b, c)
 
 
 def test_sequence_features_equal_the_step_by_step_recurrence():

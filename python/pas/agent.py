@@ -27,7 +27,7 @@ from pas.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, 
 from pas.ppo.storage import grid_to_float
 
 __all__ = ["Agent", "build_agent", "load_agent", "resolve_device", "load_gt_vae_weights",
-           "resolve_path", "WEIGHT_FILES"]
+           "resolve_path", "run_folder_of", "WEIGHT_FILES"]
 
 WEIGHT_FILES = ("best.pt", "latest.pt")  # load_agent takes the first that exists
 
@@ -141,12 +141,30 @@ def weights_file(run_dir: str | Path) -> Path:
     raise FileNotFoundError(f"{d}: no {' or '.join(WEIGHT_FILES)}")
 
 
-def load_agent(checkpoint_dir: str | Path, device: str = "cpu") -> Agent:
-    """The agent saved in `checkpoint_dir` (``config.yaml`` + ``best.pt``, else ``latest.pt``)."""
-    d = Path(checkpoint_dir)
+def run_folder_of(weights: str | Path) -> Path:
+    """The run folder a weights file belongs to: the nearest of its folder and the one above
+    (``top/`` files) that holds a ``config.yaml``."""
+    w = Path(weights)
+    for d in (w.parent, w.parent.parent):
+        if (d / "config.yaml").is_file():
+            return d
+    raise FileNotFoundError(f"{w}: no config.yaml beside it or one folder up (not a pas.train "
+                            f"run's weights?)")
+
+
+def load_agent(checkpoint: str | Path, device: str = "cpu") -> Agent:
+    """The agent saved in `checkpoint`: a run folder (``config.yaml`` + ``best.pt``, else
+    ``latest.pt``), or one weights file of a run (``latest.pt``, a ``top/`` file) with the run's
+    ``config.yaml``."""
+    path = Path(checkpoint)
+    if path.is_file():
+        d, weights = run_folder_of(path), path
+    else:
+        d = path
+        weights = weights_file(d)
     cfg = load_config([d / "config.yaml"])
     dev = resolve_device(device)
-    ckpt = torch.load(weights_file(d), map_location=dev, weights_only=True)
+    ckpt = torch.load(weights, map_location=dev, weights_only=True)
     model = build_model(cfg)
     model.load_state_dict(ckpt["model"])
     return Agent(cfg, model, dev)

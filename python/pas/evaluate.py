@@ -9,7 +9,8 @@ Usage::
 Methods: ``gt-orca`` (the ORCA robot sees every human), ``obs-orca`` (only the humans detected in
 the current observation O_t, at their observed positions and finite-difference velocities), or a
 learned policy from ``--checkpoint DIR`` (deterministic actions, mean latents; the checkpoint's
-resolved config is the base that ``--config``/``--set`` override).
+resolved config is the base that ``--config``/``--set`` override). ``--checkpoint`` also takes
+one weights file of a run (``latest.pt``, ``top/step_*.pt``) with the run's ``config.yaml``.
 
 The test episodes are the seeds ``eval.seed_base`` .. ``seed_base + episodes - 1`` (1000..1499).
 ``num_envs`` envs are stepped together; env i plays the seeds base + i, base + i + num_envs, ...;
@@ -291,7 +292,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Evaluate gt-orca, obs-orca or a checkpoint on the test seeds (SPEC 5).")
     p.add_argument("--method", choices=ORCA_METHODS,
                    help="model-based robot; omit with --checkpoint (its config names the method)")
-    p.add_argument("--checkpoint", metavar="DIR", help="learned policy to evaluate")
+    p.add_argument("--checkpoint", metavar="DIR|FILE.pt",
+                   help="learned policy to evaluate: a run folder (its best.pt, else latest.pt) "
+                        "or one of its weights files (latest.pt, top/step_*.pt)")
     p.add_argument("--config", metavar="F", action="append", default=[],
                    help="YAML file of overrides (repeatable, applied in order)")
     p.add_argument("--set", metavar="K=V", action="append", default=[], dest="overrides",
@@ -381,8 +384,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     agent = None
     try:
         if args.checkpoint:
-            if not Path(args.checkpoint).is_dir():
-                raise SystemExit(f"error: --checkpoint {args.checkpoint}: not a folder")
+            if not (Path(args.checkpoint).is_dir() or Path(args.checkpoint).is_file()):
+                raise SystemExit(f"error: --checkpoint {args.checkpoint}: not a run folder or "
+                                 f"weights file")
             base = load_config(args.config, overrides)  # validates files and --set first
             device = args.device or base.train.device
             if args.threads:
@@ -392,7 +396,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             cfg = load_config(args.config, overrides, base=agent.config)
         else:
             cfg = load_config(args.config, overrides + [f"method={args.method}"])
-    except ConfigError as e:
+    except (ConfigError, FileNotFoundError) as e:
         raise SystemExit(f"error: {e}") from None
 
     method = cfg.method

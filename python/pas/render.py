@@ -365,7 +365,9 @@ def _parser() -> argparse.ArgumentParser:
                                 description="Animate one episode (GIF, MP4) and plot its "
                                             "trajectory (PNG).")
     p.add_argument("--method", choices=ORCA_METHODS, help="model-based robot")
-    p.add_argument("--checkpoint", metavar="DIR", help="learned policy instead of --method")
+    p.add_argument("--checkpoint", metavar="DIR|FILE.pt",
+                   help="learned policy instead of --method: a run folder or one of its "
+                        "weights files")
     p.add_argument("--seed", type=_nonneg_int, default=1000, help="episode seed (default 1000)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--config", metavar="F", action="append", default=[],
@@ -395,14 +397,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     agent = None
     try:
         if args.checkpoint:
-            if not Path(args.checkpoint).is_dir():
-                raise SystemExit(f"error: --checkpoint {args.checkpoint}: not a folder")
+            if not (Path(args.checkpoint).is_dir() or Path(args.checkpoint).is_file()):
+                raise SystemExit(f"error: --checkpoint {args.checkpoint}: not a run folder or "
+                                 f"weights file")
             base = load_config(args.config, args.overrides)
             agent = load_checkpoint_agent(args.checkpoint, args.device or base.train.device)
             cfg = load_config(args.config, args.overrides, base=agent.config)
         else:
             cfg = load_config(args.config, args.overrides + [f"method={args.method}"])
-    except ConfigError as e:
+    except (ConfigError, FileNotFoundError) as e:
         raise SystemExit(f"error: {e}") from None
 
     t0 = time.perf_counter()
