@@ -157,8 +157,9 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
     min_gap = np.full(n, np.inf)        # closest surface gap to a human so far, per env
     acc_obs = ISAccumulator(n)
     acc_est = ISAccumulator(n)
+    # seed -> (code, steps, path length, discomfort steps, swept, then where it ended: goal
+    # distance, speed, gap to the nearest human, closest gap of the episode)
     records: dict[int, tuple] = {}
-    ends: dict[int, tuple] = {}  # seed -> (goal distance, speed, gap, closest gap) at the end
     steps = 0
     bar = None
     if progress:
@@ -193,14 +194,13 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
                                            f"expected {s}")
                     keep = s < limit
                     if keep:
+                        final = info["final_obs"]["state"][i]
                         records[s] = (int(info["code"][i]), int(ep["l"][i]),
                                       float(ep["path_length"][i]), int(ep["discomfort_steps"][i]),
-                                      bool(ep["swept_collision"][i]))
-                        if per_episode is not None:
-                            final = info["final_obs"]["state"][i]
-                            ends[s] = (float(np.hypot(final[0], final[1])),
-                                       float(np.hypot(final[2], final[3])),
-                                       float(info["min_dist"][i]), float(min_gap[i]))
+                                      bool(ep["swept_collision"][i]),
+                                      float(np.hypot(final[0], final[1])),
+                                      float(np.hypot(final[2], final[3])),
+                                      float(info["min_dist"][i]), float(min_gap[i]))
                         if bar is not None:
                             bar.update(1)
                     acc_obs.finish(i, keep)
@@ -215,7 +215,8 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
     wall = time.perf_counter() - t0
 
     order = sorted(records)
-    code, length, path, disc, swept = (np.asarray(v) for v in zip(*(records[s] for s in order)))
+    code, length, path, disc, swept = (np.asarray(v)
+                                       for v in list(zip(*(records[s] for s in order)))[:5])
     out = summarize_episodes(code, length, path, disc, swept, cfg.env.scenario.time_step,
                              _core.INFO_SUCCESS, _core.INFO_COLLISION, _core.INFO_TIMEOUT)
     if compute_is:
@@ -228,10 +229,10 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
                  _core.INFO_TIMEOUT: "timeout"}
         dt = cfg.env.scenario.time_step
         for s in order:
-            c, l, pl, dsc, sw = records[s]
+            c, l, pl, dsc, sw, *end = records[s]
             per_episode.append(dict(zip(EPISODE_COLUMNS, (
                 s, names.get(c, str(c)), l, round(l * dt, 4), round(pl, 4), dsc, int(sw),
-                *(round(v, 4) for v in ends[s])))))
+                *(round(v, 4) for v in end)))))
     out["collision_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_COLLISION]
     out["timeout_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_TIMEOUT]
     out["seed_base"] = seed_base
