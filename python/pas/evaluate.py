@@ -101,6 +101,12 @@ class AgentPolicy:
         return None if est is None else np.asarray(est, np.float32)
 
 
+def check_checkpoint(checkpoint: str) -> None:
+    """Fails now (SystemExit) unless ``--checkpoint`` names a run folder or a weights file."""
+    if not (Path(checkpoint).is_dir() or Path(checkpoint).is_file()):
+        raise SystemExit(f"error: --checkpoint {checkpoint}: not a run folder or weights file")
+
+
 def load_checkpoint_agent(checkpoint: str, device: str):
     """``pas.agent.load_agent`` imported lazily (torch is only needed for learned policies)."""
     try:
@@ -385,9 +391,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     agent = None
     try:
         if args.checkpoint:
-            if not (Path(args.checkpoint).is_dir() or Path(args.checkpoint).is_file()):
-                raise SystemExit(f"error: --checkpoint {args.checkpoint}: not a run folder or "
-                                 f"weights file")
+            check_checkpoint(args.checkpoint)
             base = load_config(args.config, overrides)  # validates files and --set first
             device = args.device or base.train.device
             if args.threads:

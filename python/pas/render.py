@@ -384,7 +384,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from pas.evaluate import check_writable_dir, load_checkpoint_agent, make_policy
+    from pas.evaluate import (check_checkpoint, check_writable_dir, load_checkpoint_agent,
+                              make_policy)
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = _parser()
     args = parser.parse_args(argv)
@@ -397,9 +398,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     agent = None
     try:
         if args.checkpoint:
-            if not (Path(args.checkpoint).is_dir() or Path(args.checkpoint).is_file()):
-                raise SystemExit(f"error: --checkpoint {args.checkpoint}: not a run folder or "
-                                 f"weights file")
+            check_checkpoint(args.checkpoint)
             base = load_config(args.config, args.overrides)
             agent = load_checkpoint_agent(args.checkpoint, args.device or base.train.device)
             cfg = load_config(args.config, args.overrides, base=agent.config)
