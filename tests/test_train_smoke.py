@@ -112,6 +112,23 @@ def test_time_penalty_shifts_the_trained_reward_only(tmp_path):
     assert returns[0] == returns[1]  # the logged episode returns stay the paper's
 
 
+def test_timeouts_as_terminal_change_the_targets_not_the_rollout(tmp_path):
+    # Episodes of 5 steps: every one of the first rollout (4 envs x 30 steps) times out.
+    rows = {}
+    for flag in ("true", "false"):
+        out = tmp_path / f"bootstrap_{flag}"
+        r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),
+                 "--total-steps", "120", "--set", *TRAIN_TINY, "env.scenario.max_steps=5",
+                 f"ppo.bootstrap_timeouts={flag}")
+        assert r.returncode == 0, r.stderr[-2000:]
+        rows[flag] = _rows(out / "progress.csv")[0]
+    for k in ("timeout_rate", "episode_return", "episode_length", "train_reward"):
+        assert rows["true"][k] == rows["false"][k], k  # the same seed acts the same
+    assert float(rows["true"]["timeout_rate"]) == 1.0
+    # the returns the critic is fitted to differ: 24 episode ends bootstrapped or cut to 0
+    assert rows["true"]["value_loss"] != rows["false"]["value_loss"]
+
+
 def test_norm_reward_scales_the_trained_reward_and_resumes_its_state(tmp_path):
     out = tmp_path / "scaled"
     r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out),

@@ -223,6 +223,10 @@ class PPOConfig:
                              "||action mean - teacher command||^2 [(m/s)^2]", lo=0)
     teacher_decay_steps: int = _f(0, "the teacher weight falls linearly from teacher_coef to 0 "
                                   "at this env step (0 = constant)", lo=0)
+    bootstrap_timeouts: bool = _f(True, "a timeout (the 200-step limit) is a truncation: its "
+                                  "return continues with V(final observation) (SPEC, ours); "
+                                  "false = upstream CrowdNav, where a timeout ends the episode "
+                                  "like a collision, with nothing after it")
     time_penalty: float = _f(0.0, "subtracted from the reward of every training step (ours, not "
                              "in the paper, whose reward makes a timeout cost nothing): a "
                              "robot that stops and hovers pays it until the time limit; "

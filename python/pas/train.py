@@ -549,6 +549,8 @@ def main(argv=None) -> int:
                 storage.rewards[t].copy_(torch.as_tensor(trained, dtype=torch.float32,
                                                          device=device))
                 storage.dones[t].copy_(torch.as_tensor(done, device=device))
+                if not ppo.bootstrap_timeouts:
+                    trunc = np.zeros_like(trunc)  # upstream: a timeout is terminal, worth 0
                 storage.truncated[t].copy_(torch.as_tensor(trunc, device=device))
                 if trunc.any():
                     # A timeout is not terminal: bootstrap from V(final observation), evaluated
