@@ -80,6 +80,23 @@ def test_train_pas_vae_then_resume(gt_vae, tmp_path):
     assert ckpt["update"] == 3 and ckpt["global_step"] == 360
 
 
+def test_privileged_critic_trains_and_its_policy_plays_without_ground_truth(gt_vae, tmp_path):
+    # 20-step episodes, so the truncation bootstrap (privileged too) runs in every rollout
+    out = tmp_path / "privileged"
+    r = _run("pas.train", "--config", "configs/quick.yaml", "--out", str(out), "--total-steps",
+             "240", "--set", *TRAIN_TINY, f"ppo.gt_vae={gt_vae / 'gt_vae.pt'}",
+             "model.privileged_critic=true", "env.scenario.max_steps=20")
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = _rows(out / "progress.csv")
+    assert float(rows[0]["timeout_rate"]) > 0 and all(float(x["value_loss"]) > 0 for x in rows)
+    weights = torch.load(out / "best.pt", weights_only=True)["model"]
+    assert weights["critic.0.weight"].shape[1] == 128 + 128  # [f, z_G]
+    r = _run("pas.evaluate", "--checkpoint", str(out), "--episodes", "2",
+             "--out", str(tmp_path / "eval.json"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert json.loads((tmp_path / "eval.json").read_text())["episodes"] == 2
+
+
 def test_train_with_a_teacher_logs_its_loss_and_decays_its_weight(gt_vae, tmp_path):
     out = tmp_path / "teacher"
     r = _run("pas.train", "--config", "configs/quick.yaml", "--out", str(out), "--total-steps",

@@ -177,6 +177,11 @@ class ModelConfig:
     actor_hidden: int = _f(128, "actor MLP width", lo=1)
     critic_hidden: tuple = _f((128, 32), "critic MLP widths")
     init_log_std: float = _f(0.0, "initial state-independent log-std of the actions")
+    privileged_critic: bool = _f(False, "the critic also reads the frozen GT-VAE's mean latent "
+                                 "of the current ground-truth grid G_t, every human visible or "
+                                 "not (ours, not in the paper; VAE methods): an asymmetric "
+                                 "actor-critic for training only, the actor and what is "
+                                 "deployed read the observation alone")
 
 
 @dataclass

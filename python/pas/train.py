@@ -387,6 +387,7 @@ def main(argv=None) -> int:
     n_val = val_num_envs(cfg.eval.val_episodes, cfg.eval.num_envs)
     val_env = CrowdVectorEnv(n_val, cfg.env, seed_base=cfg.eval.val_seed_base, copy=True)
     key, C = agent.input_key, agent.in_channels
+    privileged = cfg.model.privileged_critic  # the critic also reads z_G of G_t (ours)
 
     # A scheduled log-std (ours) is set before every update and never trained.
     scheduled_std = ppo.log_std_schedule == "linear"
@@ -521,9 +522,14 @@ def main(argv=None) -> int:
                 storage.state[t].copy_(state)
                 if vae:
                     storage.gt[t].copy_(torch.as_tensor(obs["gt"][:, -1:], device=device))
+                z_gt = None
+                if privileged:  # the PaS target, computed here because the critic reads it
+                    z_gt = model.gt_latent(grid_to_float(storage.gt[t]))
+                    storage.gt_latent[t].copy_(z_gt)
                 storage.hidden[t].copy_(hidden)
                 storage.episode_start[t].copy_(episode_start)
-                step = model.step(grid_to_float(grid_codes), state, hidden, episode_start)
+                step = model.step(grid_to_float(grid_codes), state, hidden, episode_start,
+                                  privileged=z_gt)
                 hidden = step["hidden"]
                 storage.actions[t].copy_(step["action"])
                 storage.logprobs[t].copy_(step["logprob"])
@@ -560,8 +566,10 @@ def main(argv=None) -> int:
                     fg = grid_to_float(torch.as_tensor(fo[key][idx, -C:], device=device))
                     fs = torch.as_tensor(fo["state"][idx], device=device)
                     z0 = torch.zeros(len(idx), model.latent_dim, device=device) if vae else None
+                    fz = (model.gt_latent(grid_to_float(torch.as_tensor(
+                        fo["gt"][idx, -1:], device=device))) if privileged else None)
                     v = model.value(fg, fs, hidden[idx], torch.zeros(len(idx), device=device),
-                                    noise=z0)
+                                    noise=z0, privileged=fz)
                     storage.final_values[t].zero_()
                     storage.final_values[t, torch.as_tensor(idx, device=device)] = v
                 episode_start = torch.as_tensor(done, dtype=torch.float32, device=device)
@@ -577,13 +585,18 @@ def main(argv=None) -> int:
                                      torch.as_tensor(obs["state"], device=device), hidden,
                                      episode_start,
                                      noise=torch.zeros(N, model.latent_dim, device=device)
-                                     if vae else None)
+                                     if vae else None,
+                                     privileged=model.gt_latent(grid_to_float(torch.as_tensor(
+                                         obs["gt"][:, -1:], device=device)))
+                                     if privileged else None)
             adv, ret = compute_gae(storage.rewards, storage.values, storage.dones,
                                    storage.truncated, storage.final_values, last_value,
                                    ppo.gamma, ppo.gae_lambda)
             storage.advantages.copy_(normalize_advantages(adv) if ppo.norm_adv else adv)
             storage.returns.copy_(ret)
-            if vae and not frozen:  # the PaS target: frozen GT-VAE mean latent of the current G_t
+            if vae and not frozen and not privileged:
+                # the PaS target: frozen GT-VAE mean latent of the current G_t (a privileged
+                # critic had it computed while acting)
                 # In chunks of ~128 frames: ~30% faster than one batch of all on a CPU (cache).
                 gts = storage.gt.reshape(T * N, 1, g, g)
                 storage.gt_latent.copy_(torch.cat([model.gt_latent(grid_to_float(c))
@@ -606,7 +619,8 @@ def main(argv=None) -> int:
                     grids = grid_to_float(mb["grid"]) if run_encoder else None
                     ev = model.evaluate(grids, mb["state"], mb["hidden0"], mb["episode_start"],
                                         mb["actions"], mb["noise"],
-                                        latents=None if run_encoder else mb["latents"])
+                                        latents=None if run_encoder else mb["latents"],
+                                        privileged=mb["gt_latent"] if privileged else None)
                     pg_loss, pstats = policy_loss(ev["logprob"], mb["logprobs"], mb["advantages"],
                                                   ppo.clip_coef)
                     # Early stop (ours, off in the paper presets): the weights already moved the
