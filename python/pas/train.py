@@ -5,11 +5,13 @@
     python -m pas.train --out runs/quick --resume            # continues the same run
 
 Per update: collect ``num_envs x num_steps`` frames with the current policy (latents and actions
-sampled), bootstrap timeouts from ``info["final_obs"]``, GAE, then ``update_epochs`` passes over
+sampled), bootstrap timeouts from ``info["final_obs"]`` (or, with ``ppo.bootstrap_timeouts:
+false``, end their returns there as upstream did), GAE, then ``update_epochs`` passes over
 minibatches of whole-env sequences (the GRU is re-run from each env's stored step-0 hidden state,
 reset at episode starts) with the clipped policy and value losses, plus for the VAE methods the
 PaS matching loss against the frozen GT-VAE latent of the current G_t, the KL term and the
-optional estimation loss through the frozen decoder.
+optional estimation loss through the frozen decoder. With ``model.privileged_critic`` the critic
+also reads that latent, in acting, bootstrapping and the update.
 
 The run folder gets: ``config.yaml`` (resolved), ``gt_vae.pt`` (copied, VAE methods),
 ``latest.pt`` (resumable: model, optimiser, counters, RNG states), ``best.pt`` (best validation
