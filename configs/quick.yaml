@@ -3,7 +3,7 @@
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
 # One run of this file is ~63 min here; at that budget its policies do not yet reach obs-orca
-# (docs/learning.md, third to eighth rounds). The shipped policy (docs/results/pas_vae) is an
+# (docs/learning.md, third to ninth rounds). The shipped policy (docs/results/pas_vae) is an
 # earlier 800k-step run of this preset plus a 250k-step fine-tuning stage,
 # configs/quick_finetune.yaml.
 # Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
