@@ -18,13 +18,9 @@ import argparse
 import numpy as np
 import torch
 
-from pas import _core
 from pas.agent import load_agent
-from pas.envs import CrowdVectorEnv
+from pas.envs import INFO_NAMES, CrowdVectorEnv
 from pas.ppo.storage import grid_to_float
-
-OUTCOMES = {_core.INFO_TIMEOUT: "timeout", _core.INFO_COLLISION: "collision",
-            _core.INFO_SUCCESS: "success"}
 
 
 def main() -> None:
@@ -44,7 +40,7 @@ def main() -> None:
     hidden = agent.initial_state(n)
     start = np.ones(n, bool)
     live: list[list] = [[] for _ in range(n)]  # (value, goal distance, reward) per step
-    ended: dict[str, list] = {k: [] for k in OUTCOMES.values()}
+    ended: dict[str, list] = {k: [] for k in ("timeout", "collision", "success")}
     for _ in range(args.steps):
         with torch.no_grad():
             z_gt = (model.gt_latent(grid_to_float(torch.as_tensor(obs["gt"][:, -1:])))
@@ -59,7 +55,7 @@ def main() -> None:
             live[i].append((float(value[i]), float(goal_dist[i]), float(reward[i])))
         start = term | trunc
         for i in np.flatnonzero(start):
-            ended[OUTCOMES[int(info["code"][i])]].append(live[i][-args.window:])
+            ended[INFO_NAMES[int(info["code"][i])]].append(live[i][-args.window:])
             live[i] = []
     print(f"{args.checkpoint}: {args.steps} steps x {n} envs, last {args.window} steps of each "
           f"episode")

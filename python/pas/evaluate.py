@@ -145,7 +145,7 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
     ``is_stride``-th of them (t = 0, k, 2k, ...).
     """
     from pas import _core
-    from pas.envs import CrowdVectorEnv
+    from pas.envs import INFO_NAMES, CrowdVectorEnv
     from pas.metrics import ISAccumulator, image_similarity, summarize_episodes
 
     episodes = cfg.eval.episodes if episodes is None else int(episodes)
@@ -231,13 +231,11 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
             out.update(acc_est.summary("is_est_"))
         out["is_stride"] = is_stride
     if per_episode is not None:
-        names = {_core.INFO_SUCCESS: "success", _core.INFO_COLLISION: "collision",
-                 _core.INFO_TIMEOUT: "timeout"}
         dt = cfg.env.scenario.time_step
         for s in order:
             c, l, pl, dsc, sw, *end = records[s]
             per_episode.append(dict(zip(EPISODE_COLUMNS, (
-                s, names.get(c, str(c)), l, round(l * dt, 4), round(pl, 4), dsc, int(sw),
+                s, INFO_NAMES.get(c, str(c)), l, round(l * dt, 4), round(pl, 4), dsc, int(sw),
                 *(round(v, 4) for v in end)))))
     out["collision_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_COLLISION]
     out["timeout_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_TIMEOUT]

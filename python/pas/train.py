@@ -391,6 +391,10 @@ def main(argv=None) -> int:
     key, C = agent.input_key, agent.in_channels
     privileged = cfg.model.privileged_critic  # the critic also reads z_G of G_t (ours)
 
+    def gt_latent_of(gt_codes) -> torch.Tensor:
+        """Frozen GT-VAE mean latent of the current G_t, from env grid codes (M, frames, H, W)."""
+        return model.gt_latent(grid_to_float(torch.as_tensor(gt_codes[:, -1:], device=device)))
+
     # A scheduled log-std (ours) is set before every update and never trained.
     scheduled_std = ppo.log_std_schedule == "linear"
     model.log_std.requires_grad_(not scheduled_std)
@@ -526,7 +530,7 @@ def main(argv=None) -> int:
                     storage.gt[t].copy_(torch.as_tensor(obs["gt"][:, -1:], device=device))
                 z_gt = None
                 if privileged:  # the PaS target, computed here because the critic reads it
-                    z_gt = model.gt_latent(grid_to_float(storage.gt[t]))
+                    z_gt = gt_latent_of(obs["gt"])
                     storage.gt_latent[t].copy_(z_gt)
                 storage.hidden[t].copy_(hidden)
                 storage.episode_start[t].copy_(episode_start)
@@ -568,8 +572,7 @@ def main(argv=None) -> int:
                     fg = grid_to_float(torch.as_tensor(fo[key][idx, -C:], device=device))
                     fs = torch.as_tensor(fo["state"][idx], device=device)
                     z0 = torch.zeros(len(idx), model.latent_dim, device=device) if vae else None
-                    fz = (model.gt_latent(grid_to_float(torch.as_tensor(
-                        fo["gt"][idx, -1:], device=device))) if privileged else None)
+                    fz = gt_latent_of(fo["gt"][idx]) if privileged else None
                     v = model.value(fg, fs, hidden[idx], torch.zeros(len(idx), device=device),
                                     noise=z0, privileged=fz)
                     storage.final_values[t].zero_()
@@ -588,9 +591,7 @@ def main(argv=None) -> int:
                                      episode_start,
                                      noise=torch.zeros(N, model.latent_dim, device=device)
                                      if vae else None,
-                                     privileged=model.gt_latent(grid_to_float(torch.as_tensor(
-                                         obs["gt"][:, -1:], device=device)))
-                                     if privileged else None)
+                                     privileged=gt_latent_of(obs["gt"]) if privileged else None)
             adv, ret = compute_gae(storage.rewards, storage.values, storage.dones,
                                    storage.truncated, storage.final_values, last_value,
                                    ppo.gamma, ppo.gae_lambda)
