@@ -228,6 +228,29 @@ def test_target_kl_ends_the_epochs_early_and_is_inert_when_never_reached(tmp_pat
     assert rows["tight"][1]["policy_loss"] != rows["off"][1]["policy_loss"]
 
 
+def test_refreshed_latents_change_the_later_epochs_not_the_rollout(gt_vae, tmp_path):
+    base = ["ppo.encoder_epochs=1", "ppo.num_minibatches=1"]
+    for config, extra in (("configs/pas_vae.yaml", [f"ppo.gt_vae={gt_vae / 'gt_vae.pt'}"]),
+                          ("configs/obs_fe.yaml", [])):  # Gaussian and deterministic encoders
+        rows = {}
+        for flag in ("false", "true"):
+            out = tmp_path / f"{Path(config).stem}_{flag}"
+            r = _run("pas.train", "--config", config, "--out", str(out), "--total-steps", "240",
+                     "--set", *TRAIN_TINY, *base, *extra, f"ppo.refresh_latents={flag}")
+            assert r.returncode == 0, r.stderr[-2000:]
+            rows[flag] = _rows(out / "progress.csv")
+        first = ("success_rate", "episode_return", "train_reward")
+        assert [rows["true"][0][k] for k in first] == [rows["false"][0][k] for k in first]
+        # epoch 2 of the first update already fits the heads to the refreshed latents
+        assert rows["true"][0]["policy_loss"] != rows["false"][0]["policy_loss"], config
+        assert load_agent(tmp_path / f"{Path(config).stem}_true").config.ppo.refresh_latents
+    # without an epoch that skips the encoder there is nothing to refresh: refused, clearly
+    r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(tmp_path / "bad"),
+             "--total-steps", "240", "--set", *TRAIN_TINY, "ppo.refresh_latents=true")
+    assert r.returncode != 0 and "ppo.refresh_latents needs" in r.stderr
+    assert not (tmp_path / "bad" / "latest.pt").exists()
+
+
 def test_train_obs_fe(tmp_path):
     out = tmp_path / "fe"
     r = _run("pas.train", "--config", "configs/obs_fe.yaml", "--out", str(out), "--total-steps",

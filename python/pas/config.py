@@ -213,6 +213,11 @@ class PPOConfig:
                              "and auxiliary losses train it; the other epochs reuse the latents "
                              "drawn while acting (encoder untouched, ~4x cheaper on CPU); "
                              "0 = every epoch (paper)", lo=0)
+    refresh_latents: bool = _f(False, "with encoder_epochs > 0: after the encoder's last epoch, "
+                               "refresh its BatchNorm statistics and recompute the stored "
+                               "latents (same noise) with the updated encoder, so the later "
+                               "epochs fit the GRU and heads to the features the next rollout "
+                               "acts on (ours)")
     norm_refresh_stride: int = _f(1, "the encoder's BatchNorm statistics are refreshed after "
                                   "each update from every k-th rollout step of every env "
                                   "(1 = the whole rollout)", lo=1)

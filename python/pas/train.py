@@ -395,6 +395,21 @@ def main(argv=None) -> int:
         """Frozen GT-VAE mean latent of the current G_t, from env grid codes (M, frames, H, W)."""
         return model.gt_latent(grid_to_float(torch.as_tensor(gt_codes[:, -1:], device=device)))
 
+    def refresh_rollout_norm_stats() -> None:
+        """The encoder's BatchNorm statistics from every norm_refresh_stride-th rollout step."""
+        sub = storage.grid[::ppo.norm_refresh_stride]
+        model.refresh_norm_stats(grid_to_float(sub.reshape(-1, C, g, g)))
+
+    @torch.no_grad()
+    def rollout_latents() -> torch.Tensor:
+        """The rollout's latents (T, N, L) under the current encoder and the stored noise."""
+        grids = storage.grid.reshape(T * N, *storage.grid.shape[2:])
+        noise = storage.noise.reshape(T * N, -1) if storage.noise is not None else None
+        chunks = [model.latent(grid_to_float(grids[i:i + 128]),
+                               noise=None if noise is None else noise[i:i + 128])[0]
+                  for i in range(0, T * N, 128)]
+        return torch.cat(chunks).view(T, N, -1)
+
     # A scheduled log-std (ours) is set before every update and never trained.
     scheduled_std = ppo.log_std_schedule == "linear"
     model.log_std.requires_grad_(not scheduled_std)
@@ -408,6 +423,15 @@ def main(argv=None) -> int:
     # Gradient clipping: one global norm (upstream). When the encoder runs in only some epochs
     # (encoder_epochs > 0) it is clipped apart from the rest, so that its large auxiliary
     # gradients do not scale the policy's gradient down.
+    # Refreshing the stored latents (ours) only means something when some epochs skip a
+    # trained encoder.
+    refresh_latents = ppo.refresh_latents
+    if refresh_latents and (frozen or ppo.encoder_epochs == 0
+                            or ppo.encoder_epochs >= ppo.update_epochs):
+        raise ConfigError("ppo.refresh_latents needs a trained encoder that runs in only some "
+                          f"epochs (0 < ppo.encoder_epochs < ppo.update_epochs = "
+                          f"{ppo.update_epochs}, ppo.freeze_encoder false); got encoder_epochs "
+                          f"{ppo.encoder_epochs}, freeze_encoder {str(frozen).lower()}")
     if frozen or ppo.encoder_epochs == 0:
         clip_groups = [trained]
     else:
@@ -609,9 +633,18 @@ def main(argv=None) -> int:
         with timer("update"):
             sums, counts = collections.defaultdict(float), collections.defaultdict(int)
             kl_stop = False
+            norm_refreshed = False
             for epoch in range(ppo.update_epochs):
                 if kl_stop:
                     break
+                if refresh_latents and epoch == ppo.encoder_epochs:
+                    # The encoder has learnt its last for this rollout: take its BatchNorm
+                    # statistics and latents now (the noise acted with), so the GRU and heads
+                    # learn on the features the next rollout will act on, and the PPO ratio of
+                    # these epochs is that of the policy as it will act.
+                    refresh_rollout_norm_stats()
+                    norm_refreshed = True
+                    storage.latents.copy_(rollout_latents())
                 # The encoder runs (and learns) in the first encoder_epochs epochs; later epochs
                 # reuse the latents acted on -- every epoch when 0 (paper).
                 run_encoder = not frozen and (ppo.encoder_epochs == 0
@@ -683,9 +716,8 @@ def main(argv=None) -> int:
             # Every norm_refresh_stride-th step of every env (the quick preset: a quarter of the
             # frames, batch statistics within 0.03 sd / 8% of the whole rollout's, measured by
             # bench/norm_refresh_subsample.py).
-            if not frozen:
-                sub = storage.grid[::ppo.norm_refresh_stride]
-                model.refresh_norm_stats(grid_to_float(sub.reshape(-1, C, g, g)))
+            if not frozen and not norm_refreshed:
+                refresh_rollout_norm_stats()
             if ema is not None:
                 ema.update_parameters(model)
         update += 1
