@@ -73,6 +73,7 @@ model:
   - 128
   - 32
   init_log_std: 0.0
+  privileged_critic: false
 ppo:
   num_envs: 16
   num_steps: 32
@@ -88,13 +89,25 @@ ppo:
   adam_eps: 1.0e-05
   max_grad_norm: 0.5
   norm_adv: true
+  target_kl: 0.0
   total_steps: 250000
   pas_coef: 0.1
   kl_coef: 0.00025
   est_coef: 0.0
   encoder_epochs: 1
+  norm_refresh_stride: 4
   gt_vae: gt_vae.pt
   anneal_lr: true
+  teacher: none
+  teacher_coef: 0.0
+  teacher_decay_steps: 0
+  bootstrap_timeouts: false
+  time_penalty: 0.0
+  log_std_schedule: learned
+  final_log_std: -1.2
+  encoder_init: ''
+  freeze_encoder: false
+  norm_reward: false
 pretrain:
   train_episodes: 1000
   val_episodes: 100
@@ -118,11 +131,13 @@ eval:
   - 0.4
   - 0.6
 train:
-  seed: 0
-  train_seed_base: 2000
+  seed: 1
+  train_seed_base: 1500000
   device: auto
   torch_threads: 1
   log_interval: 10
   val_interval: 30
   checkpoint_interval: 10
   max_nonfinite: 10
+  keep_top: 3
+  ema_decay: 0.0
