@@ -420,9 +420,6 @@ def main(argv=None) -> int:
     if frozen:
         model.encoder.requires_grad_(False)
     optimizer = torch.optim.Adam(trained, lr=ppo.learning_rate, eps=ppo.adam_eps)
-    # Gradient clipping: one global norm (upstream). When the encoder runs in only some epochs
-    # (encoder_epochs > 0) it is clipped apart from the rest, so that its large auxiliary
-    # gradients do not scale the policy's gradient down.
     # Refreshing the stored latents (ours) only means something when some epochs skip a
     # trained encoder.
     refresh_latents = ppo.refresh_latents
@@ -432,6 +429,9 @@ def main(argv=None) -> int:
                           f"epochs (0 < ppo.encoder_epochs < ppo.update_epochs = "
                           f"{ppo.update_epochs}, ppo.freeze_encoder false); got encoder_epochs "
                           f"{ppo.encoder_epochs}, freeze_encoder {str(frozen).lower()}")
+    # Gradient clipping: one global norm (upstream). When the encoder runs in only some epochs
+    # (encoder_epochs > 0) it is clipped apart from the rest, so that its large auxiliary
+    # gradients do not scale the policy's gradient down.
     if frozen or ppo.encoder_epochs == 0:
         clip_groups = [trained]
     else:
