@@ -402,13 +402,13 @@ def main(argv=None) -> int:
 
     @torch.no_grad()
     def rollout_latents() -> torch.Tensor:
-        """The rollout's latents (T, N, L) under the current encoder and the stored noise."""
-        grids = storage.grid.reshape(T * N, *storage.grid.shape[2:])
-        noise = storage.noise.reshape(T * N, -1) if storage.noise is not None else None
-        chunks = [model.latent(grid_to_float(grids[i:i + 128]),
-                               noise=None if noise is None else noise[i:i + 128])[0]
-                  for i in range(0, T * N, 128)]
-        return torch.cat(chunks).view(T, N, -1)
+        """The rollout's latents (T, N, L) under the current encoder and the stored noise, in
+        128-frame chunks like the PaS targets."""
+        grids = storage.grid.reshape(T * N, *storage.grid.shape[2:]).split(128)
+        noise = (storage.noise.reshape(T * N, -1).split(128) if storage.noise is not None
+                 else [None] * len(grids))
+        return torch.cat([model.latent(grid_to_float(c), noise=e)[0]
+                          for c, e in zip(grids, noise)]).view(T, N, -1)
 
     # A scheduled log-std (ours) is set before every update and never trained.
     scheduled_std = ppo.log_std_schedule == "linear"
