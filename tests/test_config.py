@@ -93,6 +93,13 @@ def test_cross_checks():
         load_config([], ["env.scenario.human_radius_max=0.2"])
     with pytest.raises(ConfigError, match="eval.is_thresholds"):
         load_config([], ["eval.is_thresholds=[0.7, 0.3]"])
+    with pytest.raises(ConfigError, match="anneal_knee_frac: needs ppo.anneal_lr"):
+        load_config([], ["ppo.anneal_knee_frac=0.75"])
+    with pytest.raises(ConfigError, match="anneal_knee_lr: must be <= ppo.learning_rate"):
+        load_config([], ["ppo.anneal_lr=true", "ppo.anneal_knee_frac=0.75",
+                         "ppo.anneal_knee_lr=1e-3"])
+    with pytest.raises(ConfigError, match="anneal_knee_frac"):
+        load_config([], ["ppo.anneal_knee_frac=0"])
 
 
 def test_exponent_without_dot_is_a_float(tmp_path):

@@ -7,7 +7,8 @@ import torch
 
 from pas.models.vae import elbo_loss
 from pas.ppo.loss import (estimation_loss, kl_loss, normalize_advantages, pas_matching_loss,
-                          policy_loss, teacher_loss, teacher_weight, value_loss)
+                          policy_loss, teacher_loss, teacher_weight, value_loss,
+                          annealed_lr)
 
 
 def test_policy_loss_clipped_surrogate_values_and_gradient():
@@ -98,3 +99,15 @@ def test_teacher_weight_decays_linearly_to_zero_and_stays():
     assert teacher_weight(2.0, 100, 100) == 0.0
     assert teacher_weight(2.0, 100, 250) == 0.0
     assert teacher_weight(0.5, 0, 10**9) == 0.5  # no decay
+
+
+def test_annealed_lr_plain_line_and_knee():
+    # knee at the end: the plain decay lr * (1 - t), bit for bit
+    for u in (0, 1, 37, 99):
+        assert annealed_lr(3e-4, u, 100) == 3e-4 * (1.0 - u / 100)
+    # knee at 3/4 of the updates at 3e-5: 3e-4 -> 3e-5 over 0..75, then 3e-5 -> 0 over 75..100
+    assert annealed_lr(3e-4, 0, 100, 0.75, 3e-5) == pytest.approx(3e-4)
+    assert annealed_lr(3e-4, 25, 100, 0.75, 3e-5) == pytest.approx(2.1e-4)
+    assert annealed_lr(3e-4, 75, 100, 0.75, 3e-5) == pytest.approx(3e-5)
+    assert annealed_lr(3e-4, 90, 100, 0.75, 3e-5) == pytest.approx(1.2e-5)
+    assert annealed_lr(3e-4, 100, 100, 0.75, 3e-5) == 0.0

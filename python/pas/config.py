@@ -225,6 +225,11 @@ class PPOConfig:
                      "are looked up beside the run's config.yaml first, then from the cwd")
     anneal_lr: bool = _f(False, "decay the learning rate linearly to 0 over total_steps "
                          "(upstream: constant)")
+    anneal_knee_frac: float = _f(1.0, "with anneal_lr: the decay is piecewise linear, from "
+                                 "learning_rate to anneal_knee_lr at this fraction of the "
+                                 "updates, then to 0 at the last (ours; 1 = one straight line "
+                                 "to 0)", lo=0, lo_open=True, hi=1)
+    anneal_knee_lr: float = _f(0.0, "learning rate at the knee of anneal_knee_frac", lo=0)
     teacher: str = _f("none", "privileged teacher whose velocity command the policy's action "
                       "mean is pulled towards (ours, not in the paper): the ORCA robot that sees "
                       "every human, or only the detected ones; it labels the states the policy "
@@ -478,6 +483,13 @@ def _cross_checks(cfg: Config) -> None:
     if cfg.ppo.num_envs % cfg.ppo.num_minibatches:
         raise ConfigError("ppo.num_minibatches: must divide ppo.num_envs (minibatches are whole "
                           "env sequences)")
+    if cfg.ppo.anneal_knee_frac < 1.0:
+        if not cfg.ppo.anneal_lr:
+            raise ConfigError("ppo.anneal_knee_frac: needs ppo.anneal_lr: true (it shapes the "
+                              "decay)")
+        if cfg.ppo.anneal_knee_lr > cfg.ppo.learning_rate:
+            raise ConfigError("ppo.anneal_knee_lr: must be <= ppo.learning_rate (the schedule "
+                              "decays)")
     lo, hi = cfg.eval.is_thresholds if len(cfg.eval.is_thresholds) == 2 else (1, 0)
     if not 0 <= lo <= hi <= 1:
         raise ConfigError("eval.is_thresholds: must be two values 0 <= lo <= hi <= 1")

@@ -46,7 +46,7 @@ from pas.config import (Config, ConfigError, atomic_write_bytes, config_to_dict,
 from pas.envs import CrowdVectorEnv
 from pas.ppo import (RewardScaler, RolloutStorage, compute_gae, estimation_loss, kl_loss,
                      normalize_advantages, pas_matching_loss, policy_loss, teacher_loss,
-                     teacher_weight, value_loss)
+                     teacher_weight, value_loss, annealed_lr)
 from pas.ppo.storage import grid_to_float
 from pas.pretrain_encoder import load_encoder_init
 
@@ -530,7 +530,8 @@ def main(argv=None) -> int:
     steps_at_start = global_step
     while update < num_updates:
         if ppo.anneal_lr:
-            lr = ppo.learning_rate * (1.0 - update / num_updates)
+            lr = annealed_lr(ppo.learning_rate, update, num_updates, ppo.anneal_knee_frac,
+                             ppo.anneal_knee_lr)
             for group in optimizer.param_groups:
                 group["lr"] = lr
         lr = optimizer.param_groups[0]["lr"]

@@ -7,7 +7,7 @@ import torch
 from pas.models.vae import gaussian_kl
 
 __all__ = ["normalize_advantages", "policy_loss", "value_loss", "pas_matching_loss", "kl_loss",
-           "estimation_loss", "teacher_loss", "teacher_weight"]
+           "estimation_loss", "teacher_loss", "teacher_weight", "annealed_lr"]
 
 
 def normalize_advantages(adv: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
@@ -79,3 +79,18 @@ def teacher_weight(coef: float, decay_steps: int, global_step: int) -> float:
     if decay_steps <= 0:
         return float(coef)
     return float(coef) * max(0.0, 1.0 - global_step / decay_steps)
+
+
+def annealed_lr(lr: float, update: int, num_updates: int, knee_frac: float = 1.0,
+                knee_lr: float = 0.0) -> float:
+    """Learning rate of update ``update`` (0-based) of ``num_updates`` under linear decay.
+
+    Piecewise linear through (0, lr), (knee_frac * num_updates, knee_lr) and (num_updates, 0);
+    knee_frac = 1 is the plain line from lr to 0.
+    """
+    t = update / num_updates
+    if knee_frac >= 1.0:
+        return float(lr) * (1.0 - t)
+    if t < knee_frac:
+        return float(lr) + (float(knee_lr) - float(lr)) * t / knee_frac
+    return float(knee_lr) * max(0.0, 1.0 - t) / (1.0 - knee_frac)
