@@ -485,8 +485,8 @@ def _cross_checks(cfg: Config) -> None:
                           "env sequences)")
     if cfg.ppo.anneal_knee_frac < 1.0:
         if not cfg.ppo.anneal_lr:
-            raise ConfigError("ppo.anneal_knee_frac: needs ppo.anneal_lr: true (it shapes the "
-                              "decay)")
+            raise ConfigError("ppo.anneal_knee_frac: must be 1 unless ppo.anneal_lr is true "
+                              "(the knee shapes the decay)")
         if cfg.ppo.anneal_knee_lr > cfg.ppo.learning_rate:
             raise ConfigError("ppo.anneal_knee_lr: must be <= ppo.learning_rate (the schedule "
                               "decays)")
