@@ -9,7 +9,7 @@ APT_PACKAGES=(
   build-essential pkg-config libeigen3-dev libgtest-dev ffmpeg openjdk-17-jdk-headless
   ros-core-dev libroscpp-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
   libtf2-ros-dev libtf2-dev python3-roslaunch python3-rosmaster python3-rostopic
-  python3-rosparam rosbash
+  python3-rosparam python3-geometry-msgs rosbash
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

@@ -242,10 +242,7 @@ def test_killing_inference_stops_within_250ms(chain):
         ["rostopic", "pub", "-1", "/move_base_simple/goal", "geometry_msgs/PoseStamped",
          "{header: {frame_id: map}, pose: {position: {x: 4.0, y: -4.0}, orientation: {w: 1.0}}}"],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    # rostopic starts a Python interpreter and registers with the master before it publishes:
-    # on 2 busy cores that alone took over 20 s once, so give it 60 s (the 250 ms bound below
-    # is what this test checks).
-    end = time.monotonic() + 60
+    end = time.monotonic() + 20
     while time.monotonic() < end:  # wait until it drives fast
         lc.handle_timeout(20)
         rows = log.rows[max(n0, len(log.rows) - 3):]
