@@ -93,7 +93,8 @@ def test_cross_checks():
         load_config([], ["env.scenario.human_radius_max=0.2"])
     with pytest.raises(ConfigError, match="eval.is_thresholds"):
         load_config([], ["eval.is_thresholds=[0.7, 0.3]"])
-    with pytest.raises(ConfigError, match="anneal_knee_frac: must be 1 unless ppo.anneal_lr is true"):
+    with pytest.raises(ConfigError,
+                       match="anneal_knee_frac: must be 1 unless ppo.anneal_lr is true"):
         load_config([], ["ppo.anneal_knee_frac=0.75"])
     with pytest.raises(ConfigError, match="anneal_knee_lr: must be <= ppo.learning_rate"):
         load_config([], ["ppo.anneal_lr=true", "ppo.anneal_knee_frac=0.75",

@@ -7,5 +7,5 @@ from pas.ppo.reward_scale import RewardScaler
 from pas.ppo.storage import RolloutStorage
 
 __all__ = ["compute_gae", "policy_loss", "value_loss", "pas_matching_loss", "kl_loss",
-           "estimation_loss", "normalize_advantages", "teacher_loss", "teacher_weight", "annealed_lr",
-           "RewardScaler", "RolloutStorage"]
+           "estimation_loss", "normalize_advantages", "teacher_loss", "teacher_weight",
+           "annealed_lr", "RewardScaler", "RolloutStorage"]
