@@ -4,9 +4,10 @@
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
 # One run of this file is ~63 min here; at that budget its policies mostly do not reach obs-orca
 # (docs/learning.md, third to eleventh rounds; the one single-stage run that passed it, not
-# significantly, used ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 on seed 2). The shipped policy (docs/results/pas_vae) is a
-# 1M-step run of this preset on seed 1 with ppo.bootstrap_timeouts=false, plus a 250k-step
-# fine-tuning stage, configs/quick_finetune.yaml (83 min in all).
+# significantly, used ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 on seed 2).
+# The shipped policy (docs/results/pas_vae) is a 1M-step run of this preset on seed 1 with
+# ppo.bootstrap_timeouts=false, plus a 250k-step fine-tuning stage, configs/quick_finetune.yaml
+# (83 min in all).
 # Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
 # measurements).
 method: pas-vae
