@@ -3,8 +3,9 @@
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
 # One run of this file is ~63 min here; at that budget its policies mostly do not reach obs-orca
-# (docs/learning.md, third to eleventh rounds; the one single-stage run that passed it, not
-# significantly, used ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 on seed 2).
+# (docs/learning.md, third to twelfth rounds; the two single-stage runs that passed it, not
+# significantly, used ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 on seed 2, one of them
+# also ppo.gamma=0.995).
 # The shipped policy (docs/results/pas_vae) is a 1M-step run of this preset on seed 1 with
 # ppo.bootstrap_timeouts=false, plus a 250k-step fine-tuning stage, configs/quick_finetune.yaml
 # (83 min in all).
