@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+from itertools import groupby
 from pathlib import Path
 
 
@@ -29,16 +30,12 @@ def validations(path: Path) -> list[tuple[int, float, float]]:
 
 def longest_stretch(flags: list[bool]) -> tuple[int, int]:
     """(start, length) of the longest run of True in flags; (0, 0) when there is none."""
-    best, run_start, run = (0, 0), 0, 0
-    for i, flag in enumerate(flags):
-        if flag:
-            if run == 0:
-                run_start = i
-            run += 1
-            if run > best[1]:
-                best = (run_start, run)
-        else:
-            run = 0
+    best, start = (0, 0), 0
+    for flag, group in groupby(flags):
+        length = len(list(group))
+        if flag and length > best[1]:
+            best = (start, length)
+        start += length
     return best
 
 
