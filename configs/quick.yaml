@@ -2,10 +2,10 @@
 # steps, ~115 h here). Pair it with the GT-VAE of configs/gt_vae_quick.yaml (same channels):
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
-# One run of this file is ~63 min here; at that budget its policies mostly do not reach obs-orca
-# (docs/learning.md, third to twelfth rounds; the two single-stage runs that passed it, not
-# significantly, used ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 on seed 2, one of them
-# also ppo.gamma=0.995).
+# One run of this file is 39-65 min here, by machine; at that budget its policies mostly do not
+# reach obs-orca (docs/learning.md, third to thirteenth rounds). With
+# ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 ppo.gamma=0.995 the median of eight seeds
+# ties it, and seed 7 beat it significantly (88.6%, docs/results/quick_1h/gm_s7).
 # The shipped policy (docs/results/pas_vae) is a 1M-step run of this preset on seed 1 with
 # ppo.bootstrap_timeouts=false, plus a 250k-step fine-tuning stage, configs/quick_finetune.yaml
 # (83 min in all).
