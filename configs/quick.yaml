@@ -2,7 +2,7 @@
 # steps, ~115 h here). Pair it with the GT-VAE of configs/gt_vae_quick.yaml (same channels):
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
-# One run of this file is 39-65 min here, by machine; at that budget its policies mostly do not
+# One run of this file took 39-78 min here, by machine; at that budget its policies mostly do not
 # reach obs-orca (docs/learning.md, third to thirteenth rounds). With
 # ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 ppo.gamma=0.995 the median of eight seeds
 # ties it, and seed 7 beat it significantly (88.6%, docs/results/quick_1h/gm_s7).
