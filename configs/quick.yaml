@@ -2,13 +2,11 @@
 # steps, ~115 h here). Pair it with the GT-VAE of configs/gt_vae_quick.yaml (same channels):
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
-# One run of this file took 39-78 min here, by machine; at that budget its policies mostly do not
-# reach obs-orca (docs/learning.md, third to thirteenth rounds). With
-# ppo.anneal_knee_frac=0.75 ppo.anneal_knee_lr=3e-5 ppo.gamma=0.995 the median of eight seeds
-# ties it, and seed 7 beat it significantly (88.6%, docs/results/quick_1h/gm_s7).
-# The shipped policy (docs/results/pas_vae) is a 1M-step run of this preset on seed 1 with
-# ppo.bootstrap_timeouts=false, plus a 250k-step fine-tuning stage, configs/quick_finetune.yaml
-# (83 min in all).
+#   python -m pas.select --run runs/quick_pas_vae      # replays the 12 kept checkpoints
+# One run took 39-78 min here, by machine (1M steps). Across ten seeds its policies tested
+# 60.8-88.6% on the 500 test seeds, median 82.1% (obs-orca 82.4%): the seed matters more
+# than anything tuned since. The shipped policy (docs/results/pas_vae) is seed 9, the best of
+# them by its selection score: 86.8% on the test seeds, 87.3% on 2000 fresh ones (49 min).
 # Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
 # measurements).
 method: pas-vae
@@ -19,12 +17,16 @@ model:
   channels: [8, 16, 32, 32, 16]   # paper 32-64-128-64-32: ~8x cheaper per frame on CPU (SPEC 7)
 ppo:
   gt_vae: runs/gt_vae_quick/gt_vae.pt
-  total_steps: 1000000            # ~63 min at the ~265 frames/s of one core here (docs/learning.md)
+  total_steps: 1000000            # 39-78 min at the 213-439 frames/s of one core here, by machine
   num_envs: 16                    # paper 12 x 30: more, shorter-correlated data per update
   num_steps: 32
   num_minibatches: 4              # 4 envs x 32 steps = 128 frames per gradient step
   learning_rate: 3.0e-4           # paper 1e-5 suits 15e6 steps; 3e-4 is the usual PPO rate
   anneal_lr: true                 # linear decay to 0 settles the policy within the short budget
+  anneal_knee_frac: 0.75          # ...in two lines: 3e-4 to 3e-5 over the first 75% of the
+  anneal_knee_lr: 3.0e-5          # updates, then to 0: a fine-tuning stage inside the run
+  gamma: 0.995                    # paper 0.99: a collision 100 steps ahead weighs 0.61, not 0.37,
+                                  # so postponing one by pacing at the crowd's edge pays less
   clip_vloss: false               # a 0.2 value clip on returns of ~10 slows the critic a lot
   encoder_epochs: 1               # the big one: the encoder is re-run (and learns from RL + PaS +
                                   # KL) in the first of the 5 PPO epochs only; the others reuse the
@@ -37,4 +39,5 @@ train:
   torch_threads: 1                # measured: with other jobs on the 2 cores, 2 threads ran 2x slower
   val_interval: 30                # ~15k steps between validations (paper 400 updates)
   checkpoint_interval: 10
-  keep_top: 3                     # the 3 best validations stay in top/ for python -m pas.select
+  keep_top: 12                    # the 12 best validations stay in top/ for python -m pas.select:
+                                  # 100 validation episodes rank checkpoints only roughly

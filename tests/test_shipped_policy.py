@@ -27,7 +27,7 @@ def _rows(path: Path) -> dict[int, dict]:
 
 def test_shipped_policy_replays_its_recorded_test_episodes(tmp_path):
     recorded = _rows(SHIPPED / "episodes.csv")
-    episodes = 12  # seeds 1000..1011: successes and two collisions (1009, 1011)
+    episodes = 12  # seeds 1000..1011: eleven successes and one collision (1001)
     out = tmp_path / "replay.json"
     env = dict(os.environ, PYTHONPATH=str(Path(pas.__file__).resolve().parents[1]))
     r = subprocess.run([sys.executable, "-m", "pas.evaluate", "--checkpoint", str(SHIPPED),

@@ -83,25 +83,28 @@ ppo:
   clip_vloss: false
   vf_coef: 0.5
   ent_coef: 0.0
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
-  learning_rate: 3.0e-05
+  learning_rate: 0.0003
   adam_eps: 1.0e-05
   max_grad_norm: 0.5
   norm_adv: true
   target_kl: 0.0
-  total_steps: 250000
+  total_steps: 1000000
   pas_coef: 0.1
   kl_coef: 0.00025
   est_coef: 0.0
   encoder_epochs: 1
+  refresh_latents: false
   norm_refresh_stride: 4
   gt_vae: gt_vae.pt
   anneal_lr: true
+  anneal_knee_frac: 0.75
+  anneal_knee_lr: 3.0e-05
   teacher: none
   teacher_coef: 0.0
   teacher_decay_steps: 0
-  bootstrap_timeouts: false
+  bootstrap_timeouts: true
   time_penalty: 0.0
   log_std_schedule: learned
   final_log_std: -1.2
@@ -131,13 +134,13 @@ eval:
   - 0.4
   - 0.6
 train:
-  seed: 1
-  train_seed_base: 1500000
+  seed: 9
+  train_seed_base: 9000000
   device: auto
   torch_threads: 1
   log_interval: 10
   val_interval: 30
   checkpoint_interval: 10
   max_nonfinite: 10
-  keep_top: 3
+  keep_top: 12
   ema_decay: 0.0
