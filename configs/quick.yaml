@@ -3,10 +3,10 @@
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_quick
 #   python -m pas.train --config configs/quick.yaml --out runs/quick_pas_vae
 #   python -m pas.select --run runs/quick_pas_vae      # replays the 12 kept checkpoints
-# One run took 39-78 min here, by machine (1M steps). Across ten seeds its policies tested
-# 60.8-88.6% on the 500 test seeds, median 82.1% (obs-orca 82.4%): the seed matters more
-# than anything tuned since. The shipped policy (docs/results/pas_vae) is seed 9, the best of
-# them by its selection score: 86.8% on the test seeds, 87.3% on 2000 fresh ones (49 min).
+# One run took 39-78 min here, by machine (1M steps). Across twelve seeds its policies tested
+# 60.8-88.6% on the 500 test seeds, median 81.0% (obs-orca 82.4%): the seed moves the result
+# more than any change tried since. The shipped policy (docs/results/pas_vae) is seed 9, the
+# best of them by its selection score: 86.8% on the test seeds, 87.3% on 2000 fresh ones.
 # Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
 # measurements).
 method: pas-vae
