@@ -18,9 +18,9 @@ import argparse
 import numpy as np
 import torch
 
-from pas.agent import load_agent
-from pas.envs import INFO_NAMES, CrowdVectorEnv
-from pas.ppo.storage import grid_to_float
+from pas.learn.agent import load_agent
+from pas.sim.envs import INFO_NAMES, CrowdVectorEnv
+from pas.learn.ppo.storage import grid_to_float
 
 
 def main() -> None:

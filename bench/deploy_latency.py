@@ -29,8 +29,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 
-from pas import lcm_msgs as M  # noqa: E402
-from pas.lcm_tools import free_port  # noqa: E402
+from pas.deploy import lcm_msgs as M  # noqa: E402
+from pas.deploy.lcm_tools import free_port  # noqa: E402
 
 
 def pct(xs):
@@ -40,7 +40,7 @@ def pct(xs):
 
 
 def bench_inference(model: Path, calls: int) -> dict:
-    from pas.infer import PolicyRunner
+    from pas.deploy.infer import PolicyRunner
 
     r = PolicyRunner(model, threads=1)
     r.warm_up(20)
@@ -112,13 +112,13 @@ def main() -> int:
     ap.add_argument("--calls", type=int, default=500)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    from pas.export import export_goal_seeker, export_policy, read_metadata
+    from pas.deploy.export import export_goal_seeker, export_policy, read_metadata
 
     tmp = Path(tempfile.mkdtemp(prefix="pas_latency_"))
     if args.model:
         model = Path(args.model).resolve()
     elif args.checkpoint:
-        from pas.agent import load_agent
+        from pas.learn.agent import load_agent
 
         model = tmp / "policy.ts"
         export_policy(load_agent(args.checkpoint), model, source=args.checkpoint)

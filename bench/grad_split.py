@@ -21,9 +21,9 @@ import tempfile
 
 import torch
 
-import pas.train as train
+import pas.learn.train as train
 from pas.config import load_config
-from pas.models.policy import RecurrentActorCritic
+from pas.learn.models.policy import RecurrentActorCritic
 
 
 def parts(model: RecurrentActorCritic) -> dict:

@@ -16,9 +16,9 @@ import argparse
 import numpy as np
 import torch
 
-from pas.agent import load_agent
-from pas.envs import CrowdVectorEnv
-from pas.ppo.storage import grid_to_float
+from pas.learn.agent import load_agent
+from pas.sim.envs import CrowdVectorEnv
+from pas.learn.ppo.storage import grid_to_float
 
 
 def batch_stats(encoder: torch.nn.Module, grids: torch.Tensor) -> list:

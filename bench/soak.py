@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
-    from pas import export as E
+    from pas.deploy import export as E
     from pas.config import load_config
 
     model = out / "goal.ts"

@@ -1,5 +1,5 @@
 # The Turtlebot 2i (unicycle) variant (SPEC section 2, upstream values); overrides only.
-# The same values as pas.envs.TURTLEBOT_OVERRIDES (tests/test_config.py checks that they agree).
+# The same values as pas.sim.envs.TURTLEBOT_OVERRIDES (tests/test_config.py checks that they agree).
 #
 # Use:  python -m pas.evaluate --method gt-orca --config configs/turtlebot.yaml --out result.json
 env:

@@ -15,7 +15,7 @@ def test_bench_json_smoke():
 
 
 def test_bench_learning_pieces():
-    from pas.bench import run_learning
+    from pas.eval.bench import run_learning
     res = run_learning(quick=True, repeats=1)
     assert set(res) >= {"learn_act_step_ms", "learn_minibatch_encoder_ms",
                         "learn_minibatch_latents_ms", "learn_minibatch_steploop_ms",

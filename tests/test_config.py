@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from pas.config import (Config, ConfigError, atomic_write_bytes, config_from_dict, config_hash,
-                        config_to_dict, load_config, save_config)
+from pas.config import (Config, ConfigError, config_from_dict, config_hash, config_to_dict,
+                        load_config, save_config)
+from pas.util import atomic_write_bytes
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -205,7 +206,7 @@ def test_atomic_write_leaves_no_temporary_and_readable_mode(tmp_path):
 
 
 def test_preset_files(tmp_path):
-    from pas.envs import TURTLEBOT_OVERRIDES
+    from pas.sim.envs import TURTLEBOT_OVERRIDES
     turtle = load_config([REPO / "configs" / "turtlebot.yaml"])
     assert config_to_dict(turtle) == config_to_dict(config_from_dict(TURTLEBOT_OVERRIDES))
     assert turtle.env.scenario.kinematics == "unicycle"

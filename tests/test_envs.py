@@ -4,10 +4,10 @@ import gymnasium
 import numpy as np
 import pytest
 
-import pas.envs  # noqa: F401  (registers the ids)
+import pas.sim.envs  # noqa: F401  (registers the ids)
 from pas import _core
 from pas.config import EnvConfig
-from pas.envs import CrowdNavEnv, CrowdVectorEnv, _params_of, grid_values, make_buffers
+from pas.sim.envs import CrowdNavEnv, CrowdVectorEnv, core_params, grid_values, make_buffers
 
 
 def rollout(env, steps, seed):
@@ -147,14 +147,14 @@ def test_bad_actions_and_buffers_raise():
     ("not_a_key", 1, "unknown parameter scenario.not_a_key"),
 ])
 def test_invalid_env_params_name_the_parameter(key, value, match):
-    params = _params_of(EnvConfig())
+    params = core_params(EnvConfig())
     params["scenario"][key] = value
     with pytest.raises(ValueError, match=match):
         _core.BatchEnv(1, params, 0)
 
 
 def test_wrong_param_type_is_a_type_error():
-    params = _params_of(EnvConfig())
+    params = core_params(EnvConfig())
     params["scenario"]["num_humans"] = "six"
     with pytest.raises(TypeError, match="scenario.num_humans"):
         _core.BatchEnv(1, params, 0)

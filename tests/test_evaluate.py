@@ -62,7 +62,7 @@ def test_episodes_csv_agrees_with_the_summary(tmp_path):
     assert r.returncode == 0, r.stderr
     res = json.loads(out.read_text())
     rows = list(csv.DictReader(rows_file.open()))
-    from pas.evaluate import EPISODE_COLUMNS
+    from pas.eval.evaluate import EPISODE_COLUMNS
     assert tuple(rows[0]) == EPISODE_COLUMNS
     assert [int(x["seed"]) for x in rows] == list(range(1000, 1012))
     outcome = [x["outcome"] for x in rows]
@@ -87,7 +87,7 @@ def test_episodes_csv_agrees_with_the_summary(tmp_path):
 
 
 def test_results_do_not_depend_on_batch_size():
-    from pas.evaluate import OrcaPolicy, run_evaluation
+    from pas.eval.evaluate import OrcaPolicy, run_evaluation
     cfg = load_config([], ["method=obs-orca"])
     a = run_evaluation(cfg, OrcaPolicy("obs-orca", cfg), episodes=12, num_envs=5, progress=False)
     b = run_evaluation(cfg, OrcaPolicy("obs-orca", cfg), episodes=12, num_envs=12, progress=False)
@@ -167,7 +167,7 @@ class FakeAgent:
 
 
 def test_agent_policy_with_decoder_reports_estimate_is():
-    from pas.evaluate import make_policy, run_evaluation
+    from pas.eval.evaluate import make_policy, run_evaluation
     cfg = load_config([], ["method=pas-vae", "env.scenario.max_steps=30"])
     agent = FakeAgent(cfg)
     res = run_evaluation(cfg, make_policy(cfg.method, cfg, agent), episodes=6, num_envs=3,
@@ -184,7 +184,7 @@ def test_agent_policy_with_decoder_reports_estimate_is():
 
 
 def test_agent_policy_without_decoder_has_no_estimate_keys():
-    from pas.evaluate import make_policy, run_evaluation
+    from pas.eval.evaluate import make_policy, run_evaluation
     cfg = load_config([], ["method=obs-fe", "env.scenario.max_steps=20"])
     res = run_evaluation(cfg, make_policy(cfg.method, cfg, FakeAgent(cfg, with_decoder=False)),
                          episodes=3, num_envs=3, progress=False)
@@ -193,7 +193,7 @@ def test_agent_policy_without_decoder_has_no_estimate_keys():
 
 def test_cli_checkpoint_with_a_random_agent(tmp_path):
     torch = pytest.importorskip("torch")
-    agent_mod = pytest.importorskip("pas.agent")
+    agent_mod = pytest.importorskip("pas.learn.agent")
     from pas.config import save_config
     cfg = load_config([], ["method=pas-vae", "model.channels=[4, 4, 4, 4, 4]",
                            "model.latent_dim=8"])
@@ -233,7 +233,7 @@ def test_cli_checkpoint_with_a_random_agent(tmp_path):
 
 
 def test_table_side_by_side(tmp_path):
-    from pas.table import format_table
+    from pas.eval.table import format_table
     a = {"method": "gt-orca", "episodes": 500, "success_rate": 0.964, "success_rate_se": 0.0083,
          "nav_time": 12.25, "nav_time_se": 0.2, "path_length": None}
     b = {"method": "obs-orca", "episodes": 500, "success_rate": 0.8, "success_rate_se": 0.0179,
@@ -259,7 +259,7 @@ def test_table_side_by_side(tmp_path):
 
 
 def test_paired_comparison_counts_discordant_episodes(tmp_path):
-    from pas.table import paired_comparison
+    from pas.eval.table import paired_comparison
     a = {"method": "x", "episodes": 10, "seed_base": 1000, "collision_seeds": [1000, 1001],
          "timeout_seeds": [1002]}
     b = {"method": "y", "episodes": 10, "seed_base": 1000, "collision_seeds": [1001, 1003, 1004,

@@ -15,7 +15,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from pas import export as E  # noqa: E402
+from pas.deploy import export as E  # noqa: E402
 from pas.config import load_config, save_config  # noqa: E402
 
 SMALL = ["model.channels=[8,16,16,16,8]", "model.latent_dim=16", "model.rnn_hidden=16",
@@ -31,7 +31,7 @@ def _env():
 
 @pytest.fixture(scope="module")
 def agent():
-    from pas.agent import build_agent
+    from pas.learn.agent import build_agent
 
     torch.manual_seed(0)
     return build_agent(load_config([], SMALL))
@@ -117,7 +117,7 @@ def test_lying_metadata_refused_by_probe(exported, tmp_path):
     import hashlib
     import io
 
-    from pas.infer import PolicyRunner
+    from pas.deploy.infer import PolicyRunner
 
     out, meta = exported
     m = json.loads(json.dumps(meta))
@@ -132,7 +132,7 @@ def test_lying_metadata_refused_by_probe(exported, tmp_path):
 
 
 def test_ground_truth_methods_not_exportable():
-    from pas.agent import build_agent
+    from pas.learn.agent import build_agent
 
     a = build_agent(load_config([], SMALL + ["method=gt-fe", "model.encoder=cnn",
                                              "model.grid_input=gt", "model.sequence=false"]),

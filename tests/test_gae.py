@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from pas.ppo.gae import compute_gae
+from pas.learn.ppo.gae import compute_gae
 
 
 def _col(*xs):

@@ -20,11 +20,11 @@ import pytest
 torch = pytest.importorskip("torch")
 lcm = pytest.importorskip("lcm")
 
-from pas import export as E  # noqa: E402
-from pas import lcm_msgs as M  # noqa: E402
+from pas.deploy import export as E  # noqa: E402
+from pas.deploy import lcm_msgs as M  # noqa: E402
 from pas.config import load_config  # noqa: E402
-from pas.infer import InferenceNode, PolicyRunner, action_to_command  # noqa: E402
-from pas.lcm_tools import start_hub, stop_process  # noqa: E402
+from pas.deploy.infer import InferenceNode, PolicyRunner, action_to_command  # noqa: E402
+from pas.deploy.lcm_tools import start_hub, stop_process  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["model.channels=[8,16,16,16,8]", "model.latent_dim=16", "model.rnn_hidden=16",
@@ -33,7 +33,7 @@ SMALL = ["model.channels=[8,16,16,16,8]", "model.latent_dim=16", "model.rnn_hidd
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    from pas.agent import build_agent
+    from pas.learn.agent import build_agent
 
     torch.manual_seed(0)
     out = tmp_path_factory.mktemp("infer") / "policy.ts"

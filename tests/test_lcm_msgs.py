@@ -11,7 +11,7 @@ import struct
 
 import pytest
 
-from pas import lcm_msgs as M
+from pas.deploy import lcm_msgs as M
 
 
 def make_obs(frames=4, rows=100, cols=100, seq=1):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pas.metrics import (FREE, IS_KEYS, OCCUPIED, UNKNOWN, ISAccumulator, binomial_se, classify,
+from pas.eval.metrics import (FREE, IS_KEYS, OCCUPIED, UNKNOWN, ISAccumulator, binomial_se, classify,
                          directed_distance, distance_to_mask, image_similarity, mask_similarity,
                          mean_se, ratio_se, summarize_episodes)
 

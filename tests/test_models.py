@@ -6,13 +6,13 @@ import pytest
 import torch
 from torch.nn import functional as F
 
-from pas.agent import Agent, build_agent, load_agent
+from pas.learn.agent import Agent, build_agent, load_agent
 from pas.config import ConfigError, load_config, save_config
-from pas.models import (GTVAE, CNNFeatureExtractor, PaSEncoder, build_model, check_method,
+from pas.learn.models import (GTVAE, CNNFeatureExtractor, PaSEncoder, build_model, check_method,
                         input_channels)
-from pas.models.vae import conv_out_size
-from pas.ppo import kl_loss, pas_matching_loss, policy_loss, value_loss
-from pas.ppo.storage import grid_to_float
+from pas.learn.models.vae import conv_out_size
+from pas.learn.ppo import kl_loss, pas_matching_loss, policy_loss, value_loss
+from pas.learn.ppo.storage import grid_to_float
 
 SMALL = "model.channels=[4,4,8,8,4]"
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pas import orca
+from pas.sim import orca
 
 GOLDEN_DIR = Path(__file__).parent / "data" / "orca_golden"
 GOLDEN_FILES = sorted(GOLDEN_DIR.glob("*.json"))

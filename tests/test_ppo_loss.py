@@ -5,8 +5,8 @@ import math
 import pytest
 import torch
 
-from pas.models.vae import elbo_loss
-from pas.ppo.loss import (estimation_loss, kl_loss, normalize_advantages, pas_matching_loss,
+from pas.learn.models.vae import elbo_loss
+from pas.learn.ppo.loss import (estimation_loss, kl_loss, normalize_advantages, pas_matching_loss,
                           policy_loss, teacher_loss, teacher_weight, value_loss,
                           annealed_lr)
 

@@ -40,8 +40,8 @@ def test_render_bad_input_fails_first(tmp_path):
 
 
 def test_record_and_draw_with_decoded_estimate():
-    from pas.evaluate import make_policy
-    from pas.render import record_episode, render_animation
+    from pas.eval.evaluate import make_policy
+    from pas.eval.render import record_episode, render_animation
     cfg = load_config([], ["method=pas-vae", "env.scenario.max_steps=5"])
     rec = record_episode(cfg, make_policy(cfg.method, cfg, FakeAgent(cfg)), 1000)
     assert rec.steps <= 5 and len(rec.decoded) == len(rec.obs) == rec.steps + 1

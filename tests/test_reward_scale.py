@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pas.ppo import RewardScaler
+from pas.learn.ppo import RewardScaler
 
 
 def test_two_hand_computed_steps():

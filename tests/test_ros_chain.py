@@ -45,10 +45,10 @@ if PKG is None or shutil.which("roscore") is None or shutil.which("roslaunch") i
 lcm = pytest.importorskip("lcm")
 torch = pytest.importorskip("torch")
 
-from pas import export as E  # noqa: E402
-from pas import lcm_msgs as M  # noqa: E402
+from pas.deploy import export as E  # noqa: E402
+from pas.deploy import lcm_msgs as M  # noqa: E402
 from pas.config import load_config  # noqa: E402
-from pas.lcm_tools import free_port, stop_process  # noqa: E402
+from pas.deploy.lcm_tools import free_port, stop_process  # noqa: E402
 
 
 def _stop_group(proc, timeout=10.0):

@@ -11,8 +11,8 @@ import pytest
 import torch
 
 import pas
-from pas.select import candidates, select
-from pas.train import TopCheckpoints, top_name
+from pas.learn.select import candidates, select
+from pas.learn.train import TopCheckpoints, top_name
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["model.channels=[4,4,8,8,4]", "train.torch_threads=1", "ppo.num_envs=4",

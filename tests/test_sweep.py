@@ -174,7 +174,7 @@ def test_sweep_joins_a_cluster_on_loopback(tmp_path, run_sweep):
 
 
 def _sweep_main(*argv) -> int:
-    from pas.sweep import main
+    from pas.experiments.sweep import main
     return main([str(a) for a in argv])
 
 
@@ -201,7 +201,7 @@ def test_sweep_file_is_strict(tmp_path, capsys, monkeypatch):
 def test_presets_have_every_method(preset, tmp_path, capsys, monkeypatch):
     """paper.yaml and quick.yaml: all 8 rows resolve (the GT-VAE is pre-trained by the sweep)."""
     from pas.config import METHODS
-    from pas.sweep import load_sweep, plan_runs
+    from pas.experiments.sweep import load_sweep, plan_runs
     monkeypatch.chdir(REPO)
     sweep = load_sweep(REPO / "configs" / "sweeps" / f"{preset}.yaml")
     gt_vae, specs = plan_runs(sweep, tmp_path)
@@ -237,7 +237,7 @@ def test_presets_have_every_method(preset, tmp_path, capsys, monkeypatch):
 
 
 def test_report_mean_and_se(tmp_path):
-    from pas.report import write_report
+    from pas.eval.report import write_report
     for seed, sr in ((0, 0.5), (1, 0.7), (2, 0.9)):
         d = tmp_path / "obs-fe" / f"seed_{seed}"
         d.mkdir(parents=True)
@@ -260,7 +260,7 @@ def test_report_mean_and_se(tmp_path):
 
 
 def test_runs_are_submitted_seed_major():
-    from pas.sweep import submission_order
+    from pas.experiments.sweep import submission_order
     specs = [{"row": r, "seed": s} for r in ("a", "b", "c") for s in (3, 1)]
     order = [(x["row"], x["seed"]) for x in submission_order(specs)]
     assert order == [("a", 3), ("b", 3), ("c", 3), ("a", 1), ("b", 1), ("c", 1)]

@@ -17,8 +17,8 @@ import pytest
 import torch
 
 import pas
-from pas.agent import load_agent
-from pas.train import PROGRESS_FIELDS
+from pas.learn.agent import load_agent
+from pas.learn.train import PROGRESS_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["model.channels=[4,4,8,8,4]", "train.torch_threads=1"]
@@ -298,7 +298,7 @@ def test_unwritable_out_fails_at_start_up(tmp_path):
 
 
 def test_non_finite_loss_is_skipped_and_aborts(tmp_path, monkeypatch):
-    import pas.train as train
+    import pas.learn.train as train
 
     monkeypatch.setattr(train, "value_loss", lambda *a, **k: torch.tensor(float("nan")))
     out = tmp_path / "nan"
@@ -308,7 +308,7 @@ def test_non_finite_loss_is_skipped_and_aborts(tmp_path, monkeypatch):
     assert not (out / "latest.pt").exists()  # nothing was written from the failed update
 
 
-@pytest.mark.parametrize("module", ["pas.train", "pas.pretrain"])
+@pytest.mark.parametrize("module", ["pas.learn.train", "pas.learn.pretrain"])
 def test_repeated_set_keeps_every_override(module):
     """`--set a=1 --set b=2` and `--set a=1 b=2` both apply a and b (a repeated --set once
     silently replaced the earlier ones)."""
@@ -373,9 +373,9 @@ def test_frozen_warm_started_encoder_is_loaded_and_never_moves(gt_vae, pas_encod
 
 def build_policy_weights(run):
     """The weights a run of `run`'s config starts from (same seed: the same initialisation)."""
-    from pas.agent import build_agent
+    from pas.learn.agent import build_agent
     from pas.config import load_config
-    from pas.pretrain_encoder import load_encoder_init
+    from pas.learn.pretrain_encoder import load_encoder_init
     cfg = load_config([run / "config.yaml"])
     torch.manual_seed(cfg.train.seed)
     agent = build_agent(cfg, load_gt_vae=False)
@@ -391,8 +391,8 @@ def test_encoder_init_refuses_a_foreign_file_and_freezing_a_random_encoder(gt_va
     assert r.returncode != 0 and "random encoder" in r.stderr, r.stderr[-2000:]
     # another architecture: a clear error (pas.train reports it before anything is trained)
     from pas.config import ConfigError
-    from pas.models.encoders import PaSEncoder
-    from pas.pretrain_encoder import load_encoder_init
+    from pas.learn.models.encoders import PaSEncoder
+    from pas.learn.pretrain_encoder import load_encoder_init
     with pytest.raises(ConfigError, match="does not fit"):
         load_encoder_init(PaSEncoder(4, (4, 4, 8, 8, 8), 128), pas_encoder / "pas_encoder.pt")
     r = _run(*base, f"ppo.encoder_init={gt_vae / 'gt_vae.pt'}", "--out", str(tmp_path / "c"))

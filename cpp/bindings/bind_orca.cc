@@ -65,7 +65,7 @@ void bind_simulator(py::module_& m, const char* name, const char* dtype) {
 
   py::class_<Sim>(m, name,
                   (std::string("ORCA crowd simulator with RVO2 2.0 semantics, computing in ") +
-                   dtype + ". Units: m, s, m/s. See pas.orca.Simulator for the documented API.")
+                   dtype + ". Units: m, s, m/s. See pas.sim.orca.Simulator for the documented API.")
                       .c_str())
       .def(py::init([make_params](Real time_step, Real neighbor_dist, std::size_t max_neighbors,
                                   Real time_horizon, Real time_horizon_obst, Real radius,

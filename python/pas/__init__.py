@@ -1,9 +1,18 @@
 """pas: occlusion-aware crowd navigation that uses observed people as sensors.
 
-Layers: ``pas._core`` (C++: ORCA, laser, grids, batched env), ``pas.orca`` (RVO2-like API),
-``pas.envs`` (Gymnasium), ``pas.config`` (typed defaults), and the command-line modules
-``pas.bench``, ``pas.evaluate``, ``pas.render``, ``pas.pretrain``, ``pas.train``, ``pas.export``,
-``pas.infer``.
+Layers, each importing only the ones above it (``tests/test_layers.py`` checks this):
+
+- ``pas.util``, ``pas.config``: shared helpers, the typed configuration schema and its loader.
+- ``pas._core`` (C++) and ``pas.sim``: ORCA, laser, grids, the batched env, Gymnasium envs,
+  the ORCA robot policy.
+- ``pas.eval.episodes``, ``pas.eval.metrics``: the episode runner and the paper's metrics.
+- ``pas.learn``: networks, PPO, the agent, training, pre-training, selection.
+- ``pas.eval`` (command lines), ``pas.deploy``, ``pas.experiments``: evaluation and pictures,
+  export / LCM / inference, sweeps.
+
+The command lines are ``python -m pas.<name>`` (``pas/<name>.py`` hands over to the module of
+its layer): bench, evaluate, render, table, report, pretrain, pretrain_encoder, train, select,
+export, infer, lcm_tools, sweep.
 """
 
 __version__ = "0.1.0"

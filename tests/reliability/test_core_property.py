@@ -23,7 +23,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 from helpers import SLOW, peak_rss_kb, scale
-from pas import _core, orca
+from pas import _core
+from pas.sim import orca
 from pas.config import EnvConfig, LaserConfig, GridConfig, ScenarioConfig, config_to_dict
 
 SIMS = {"float32": _core.OrcaSimulatorF32, "float64": _core.OrcaSimulatorF64}

@@ -24,7 +24,7 @@ import pytest
 from helpers import peak_rss_kb, scale
 from lcm_mutator import CORPUS, TYPES, corpus_seeds, valid_seeds, mutate
 
-M = pytest.importorskip("pas.lcm_msgs")
+M = pytest.importorskip("pas.deploy.lcm_msgs")
 try:
     M.types.observation_t
 except Exception as e:  # no lcm-gen / lcm wheel on this machine

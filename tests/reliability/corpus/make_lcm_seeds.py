@@ -13,7 +13,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from lcm_mutator import CORPUS, make_command, make_heartbeat, make_observation, valid_seeds  # noqa
 
-from pas import lcm_msgs as M  # noqa: E402
+from pas.deploy import lcm_msgs as M  # noqa: E402
 
 
 def main():

@@ -33,7 +33,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from pas.models.vae import GTVAE, init_orthogonal
+from pas.learn.models.vae import GTVAE, init_orthogonal
 
 __all__ = ["RecurrentActorCritic", "OnRobotPolicy", "ACTION_DIM"]
 

@@ -66,7 +66,7 @@ def grid_values(grid: np.ndarray) -> np.ndarray:
     return grid.astype(np.float32)
 
 
-def _params_of(config: EnvConfig) -> dict:
+def core_params(config: EnvConfig) -> dict:
     d = config_to_dict(config)
     d.pop("grid_dtype")
     d.pop("num_threads")
@@ -154,7 +154,7 @@ class CrowdVectorEnv(VectorEnv):
                  autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP):
         self.config = _resolve(config)
         threads = self.config.num_threads if num_threads is None else num_threads
-        self.core = _core.BatchEnv(int(num_envs), _params_of(self.config), int(seed_base),
+        self.core = _core.BatchEnv(int(num_envs), core_params(self.config), int(seed_base),
                                    int(threads))
         self.num_envs = int(num_envs)
         self.buffers = make_buffers(self.num_envs, self.config)
@@ -265,8 +265,8 @@ def _register():
         if name in gymnasium.registry:
             continue
         kwargs = {"config": overrides} if overrides else {}
-        gymnasium.register(id=name, entry_point="pas.envs:CrowdNavEnv",
-                           vector_entry_point="pas.envs:CrowdVectorEnv", kwargs=kwargs)
+        gymnasium.register(id=name, entry_point="pas.sim.envs:CrowdNavEnv",
+                           vector_entry_point="pas.sim.envs:CrowdVectorEnv", kwargs=kwargs)
 
 
 _register()

@@ -23,8 +23,8 @@ import numpy as np
 import torch
 
 from pas.config import Config, ConfigError, load_config
-from pas.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
-from pas.ppo.storage import grid_to_float
+from pas.learn.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
+from pas.learn.ppo.storage import grid_to_float
 
 __all__ = ["Agent", "build_agent", "load_agent", "resolve_device", "load_gt_vae_weights",
            "resolve_path", "run_folder_of", "WEIGHT_FILES"]

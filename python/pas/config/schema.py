@@ -1,57 +1,22 @@
-"""One typed source of every default: env, robot ORCA, models, PPO, pre-training, evaluation.
+"""The typed schema: every default of env, robot ORCA, models, PPO, pre-training, evaluation.
 
-YAML files in ``configs/`` hold overrides only. Loading is strict: unknown keys, wrong types,
-duplicate keys and out-of-range values fail at start-up with the file and the key path, before any
-work starts. The resolved configuration is saved beside every result and checkpoint.
-
-YAML 1.1 pitfalls are closed off: only ``true``/``false`` are booleans (``off``, ``NO`` stay
-strings and are then rejected where a bool is expected), and ``1e-3`` is a float.
-
-Usage::
-
-    cfg = load_config(["configs/pas_vae.yaml"], overrides=["ppo.total_steps=20000"])
-    save_config(cfg, out_dir / "config.yaml")
+Each field carries its documentation and valid range (``_f``); ``docs/configuration.md`` is
+generated from these (``python -m pas.config --markdown``). The compiled core reads the ``env``
+part; ``tests/test_env_params.py`` checks that its defaults and ranges agree with the ones here.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
 import math
-import os
-import re
-import tempfile
-import typing
+import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Iterable
 
-import yaml
+from pas.util import PasError
 
-__all__ = [
-    "ConfigError",
-    "ScenarioConfig",
-    "LaserConfig",
-    "GridConfig",
-    "EnvConfig",
-    "RobotOrcaConfig",
-    "ModelConfig",
-    "PPOConfig",
-    "PretrainConfig",
-    "EvalConfig",
-    "TrainConfig",
-    "Config",
-    "load_config",
-    "save_config",
-    "config_to_dict",
-    "config_from_dict",
-    "config_hash",
-    "METHODS",
-]
+SCHEMA_VERSION = 2
 
 
-class ConfigError(ValueError):
+class ConfigError(PasError, ValueError):
     """A configuration value or file is invalid; the message names the file and key path."""
 
 
@@ -336,211 +301,6 @@ class Config:
         d.pop("num_threads")
         return d
 
-
-# ---- strict YAML --------------------------------------------------------------------------------
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2-like scalars and duplicate-key detection."""
-
-
-_StrictLoader.yaml_implicit_resolvers = {
-    k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:bool"]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|false)$"),
-                                    list("tf"))
-_StrictLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)[eE][-+]?\d+$"),
-    list("-+0123456789."),
-)
-
-
-def _construct_mapping(loader, node, deep=False):
-    seen = {}
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if not isinstance(key, (str, int, float, bool)) and key is not None:
-            raise ConfigError(f"key at line {key_node.start_mark.line + 1} must be a plain "
-                              f"scalar, got {type(key).__name__}")
-        if key in seen:
-            raise ConfigError(f"duplicate key '{key}' at line {key_node.start_mark.line + 1} "
-                              f"(first at line {seen[key]})")
-        seen[key] = key_node.start_mark.line + 1
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
-def _read_yaml(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    try:
-        data = yaml.load(text, Loader=_StrictLoader)
-    except ConfigError as e:
-        raise ConfigError(f"{path}: {e}") from None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from None
-    except RecursionError:
-        raise ConfigError(f"{path}: nested too deeply") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: the top level must be a mapping of overrides, "
-                          f"got {type(data).__name__}")
-    return data
-
-
-# ---- typed merge --------------------------------------------------------------------------------
-
-
-def _coerce(value: Any, typ, f: dataclasses.Field, where: str):
-    meta = f.metadata
-    origin = typing.get_origin(typ)
-    if typ is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true or false, got {value!r}")
-        out = value
-    elif typ is int:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-                isinstance(value, float) and not value.is_integer()):
-            raise ConfigError(f"{where}: expected an integer, got {value!r}")
-        out = int(value)
-    elif typ is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: expected a number, got {value!r}")
-        try:
-            out = float(value)
-        except OverflowError:
-            raise ConfigError(f"{where}: out of range, got {value!r}") from None
-        if not math.isfinite(out):
-            raise ConfigError(f"{where}: must be finite, got {value!r}")
-    elif typ is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {value!r}")
-        out = value
-    elif typ is tuple or origin is tuple:
-        if not isinstance(value, (list, tuple)) or not value:
-            raise ConfigError(f"{where}: expected a non-empty list, got {value!r}")
-        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else ()
-        elem = type(default[0]) if default else float
-        out = tuple(_coerce(v, elem, dataclasses.field(metadata={}), f"{where}[{i}]")
-                    for i, v in enumerate(value))
-    else:
-        raise ConfigError(f"{where}: unsupported field type {typ}")
-    if meta.get("choices") and out not in meta["choices"]:
-        raise ConfigError(f"{where}: must be one of {', '.join(meta['choices'])}, got {out!r}")
-    if isinstance(out, (int, float)) and not isinstance(out, bool):
-        lo, hi = meta.get("lo"), meta.get("hi")
-        if lo is not None and (out < lo or (meta.get("lo_open") and out == lo)):
-            raise ConfigError(f"{where}: must be {'>' if meta.get('lo_open') else '>='} {lo}, "
-                              f"got {out!r}")
-        if hi is not None and out > hi:
-            raise ConfigError(f"{where}: must be <= {hi}, got {out!r}")
-    return out
-
-
-def _merge(obj, data: dict, where: str):
-    """Returns a copy of dataclass `obj` with the overrides in `data` applied, strictly."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where or 'config'}: expected a mapping, got {data!r}")
-    hints = typing.get_type_hints(type(obj))
-    fields = {f.name: f for f in dataclasses.fields(obj)}
-    changes = {}
-    for key, value in data.items():
-        path = f"{where}.{key}" if where else str(key)
-        if key not in fields:
-            close = [n for n in fields if n.split("_")[0] == str(key).split("_")[0]]
-            hint = f" (did you mean {', '.join(close)}?)" if close else ""
-            raise ConfigError(f"{path}: unknown key{hint}")
-        typ = hints[key]
-        current = getattr(obj, key)
-        if dataclasses.is_dataclass(current):
-            changes[key] = _merge(current, value, path)
-        else:
-            changes[key] = _coerce(value, typ, fields[key], path)
-    return dataclasses.replace(obj, **changes)
-
-
-def _cross_checks(cfg: Config) -> None:
-    s = cfg.env.scenario
-    if s.human_radius_max < s.human_radius_min:
-        raise ConfigError("env.scenario.human_radius_max: must be >= human_radius_min")
-    if s.human_speed_max < s.human_speed_min:
-        raise ConfigError("env.scenario.human_speed_max: must be >= human_speed_min")
-    if s.min_start_goal_dist >= s.start_half_width * math.sqrt(2):
-        raise ConfigError("env.scenario.min_start_goal_dist: must be < start_half_width * sqrt(2)")
-    if cfg.env.laser.range_max <= cfg.env.laser.range_min:
-        raise ConfigError("env.laser.range_max: must be > range_min")
-    if len(cfg.model.channels) != 5:
-        raise ConfigError("model.channels: the encoder has exactly 5 blocks")
-    if cfg.ppo.num_envs % cfg.ppo.num_minibatches:
-        raise ConfigError("ppo.num_minibatches: must divide ppo.num_envs (minibatches are whole "
-                          "env sequences)")
-    if cfg.ppo.anneal_knee_frac < 1.0:
-        if not cfg.ppo.anneal_lr:
-            raise ConfigError("ppo.anneal_knee_frac: must be 1 unless ppo.anneal_lr is true "
-                              "(the knee shapes the decay)")
-        if cfg.ppo.anneal_knee_lr > cfg.ppo.learning_rate:
-            raise ConfigError("ppo.anneal_knee_lr: must be <= ppo.learning_rate (the schedule "
-                              "decays)")
-    lo, hi = cfg.eval.is_thresholds if len(cfg.eval.is_thresholds) == 2 else (1, 0)
-    if not 0 <= lo <= hi <= 1:
-        raise ConfigError("eval.is_thresholds: must be two values 0 <= lo <= hi <= 1")
-
-
-def _parse_override(text: str) -> dict:
-    if "=" not in text:
-        raise ConfigError(f"override '{text}': expected key.path=value")
-    key, raw = text.split("=", 1)
-    try:
-        value = yaml.load(raw, Loader=_StrictLoader) if raw.strip() else ""
-    except yaml.YAMLError as e:
-        raise ConfigError(f"override '{text}': bad value: {e}") from None
-    except RecursionError:
-        raise ConfigError(f"override '{key}': nested too deeply") from None
-    out: dict = {}
-    node = out
-    parts = key.strip().split(".")
-    for p in parts[:-1]:
-        node = node.setdefault(p, {})
-    node[parts[-1]] = value
-    return out
-
-
-def config_from_dict(data: dict, where: str = "", base: Config | None = None) -> Config:
-    cfg = _merge(base or Config(), data, where)
-    _cross_checks(cfg)
-    return cfg
-
-
-def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str] = (),
-                base: Config | None = None) -> Config:
-    """Defaults (or ``base``, e.g. a checkpoint's config), then each YAML file of overrides in
-    order, then ``key.path=value`` overrides."""
-    cfg = base or Config()
-    for p in paths:
-        path = Path(p)
-        data = _read_yaml(path)
-        try:
-            cfg = _merge(cfg, data, "")
-        except ConfigError as e:
-            raise ConfigError(f"{path}: {e}") from None
-    for text in overrides:
-        try:
-            cfg = _merge(cfg, _parse_override(text), "")
-        except ConfigError as e:
-            raise ConfigError(f"command line: {e}") from None
-    _cross_checks(cfg)
-    return cfg
-
-
 def config_to_dict(obj) -> dict:
     out = {}
     for f in dataclasses.fields(obj):
@@ -552,40 +312,3 @@ def config_to_dict(obj) -> dict:
         else:
             out[f.name] = v
     return out
-
-
-def config_hash(cfg: Config) -> str:
-    """sha256 of the canonical JSON of the resolved config."""
-    blob = json.dumps(config_to_dict(cfg), sort_keys=True).encode()
-    return hashlib.sha256(blob).hexdigest()
-
-
-def default_file_mode() -> int:
-    """0o666 minus the process umask: the mode ``open()`` would give a new file."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Writes `data` to `path` so that readers see the old file or the whole new one."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; results are for everyone
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def save_config(cfg: Config, path: str | os.PathLike) -> None:
-    text = "# resolved configuration (pas)\n" + yaml.safe_dump(config_to_dict(cfg), sort_keys=False)
-    atomic_write_bytes(path, text.encode())

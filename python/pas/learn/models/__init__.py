@@ -4,9 +4,9 @@ the recurrent actor-critic; ``build_model`` assembles the one a method needs."""
 from __future__ import annotations
 
 from pas.config import Config, ConfigError
-from pas.models.encoders import CNNFeatureExtractor, PaSEncoder
-from pas.models.policy import OnRobotPolicy, RecurrentActorCritic
-from pas.models.vae import GTVAE, Decoder, GaussianEncoder, elbo_loss, gaussian_kl
+from pas.learn.models.encoders import CNNFeatureExtractor, PaSEncoder
+from pas.learn.models.policy import OnRobotPolicy, RecurrentActorCritic
+from pas.learn.models.vae import GTVAE, Decoder, GaussianEncoder, elbo_loss, gaussian_kl
 
 __all__ = ["GTVAE", "Decoder", "GaussianEncoder", "PaSEncoder", "CNNFeatureExtractor",
            "RecurrentActorCritic", "OnRobotPolicy", "METHOD_MODELS", "build_model",

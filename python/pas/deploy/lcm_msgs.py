@@ -45,7 +45,7 @@ MAX_GRID_CELLS = 64 * 1024 * 1024  # 64 frames of 1024 x 1024, the config's uppe
 MAX_ABS_POSITION = 1e5             # [m] anything farther is a corrupt message
 MAX_ABS_SPEED = 100.0              # [m/s], [rad/s]
 
-_REPO = Path(__file__).resolve().parents[2]
+_REPO = Path(__file__).resolve().parents[3]
 _TYPE_NAMES = ("observation_t", "velocity_cmd_t", "heartbeat_t")
 
 

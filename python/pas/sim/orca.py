@@ -9,7 +9,7 @@ by the consecutive integer ids that ``add_agent`` and ``add_obstacle`` return.
 
 Switching from Python-RVO2::
 
-    import pas.orca as rvo2                  # instead of: import rvo2
+    import pas.sim.orca as rvo2                  # instead of: import rvo2
     sim = rvo2.Simulator(0.25, 10, 10, 5, 5, 0.3, 1.0)   # was rvo2.PyRVOSimulator(...)
     a = sim.addAgent((0.0, 0.0))
     sim.setAgentPrefVelocity(a, (1.0, 0.0))
@@ -320,5 +320,5 @@ class Simulator:
         return self.num_obstacle_vertices
 
     def __repr__(self) -> str:
-        return (f"pas.orca.Simulator(num_agents={self.num_agents}, time_step={self.time_step}, "
+        return (f"pas.sim.orca.Simulator(num_agents={self.num_agents}, time_step={self.time_step}, "
                 f"precision={self._precision!r})")

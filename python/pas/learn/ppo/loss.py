@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from pas.models.vae import gaussian_kl
+from pas.learn.models.vae import gaussian_kl
 
 __all__ = ["normalize_advantages", "policy_loss", "value_loss", "pas_matching_loss", "kl_loss",
            "estimation_loss", "teacher_loss", "teacher_weight", "annealed_lr"]

@@ -19,7 +19,7 @@ from typing import Optional, Sequence
 import torch
 from torch import nn
 
-from pas.models.vae import GRID_SIZE, GaussianEncoder, conv_blocks, conv_out_size, init_orthogonal
+from pas.learn.models.vae import GRID_SIZE, GaussianEncoder, conv_blocks, conv_out_size, init_orthogonal
 
 __all__ = ["PaSEncoder", "CNNFeatureExtractor"]
 

@@ -1,0 +1,415 @@
+"""LCM tools for the deployment chain: a local hub, a listener, and lcm-spy with our types.
+
+    python -m pas.lcm_tools hub --port 7700 [--java]
+        A tcpq hub on 127.0.0.1:7700; every process then uses --lcm-url tcpq://127.0.0.1:7700 and
+        traffic stays on this machine. The default is ``TcpqHub`` below, which speaks the tcpq
+        protocol of the lcm library (lcm/lcm_tcpq.c) with TCP_NODELAY and TCP_QUICKACK: the lcm
+        wheel's Java hub (lcm.lcm.TCPService, --java) writes every message in several small
+        unflushed pieces without TCP_NODELAY and binds every interface, and on this machine
+        Nagle's algorithm against delayed ACKs made its driver -> inference -> driver round trip
+        take 47-130 ms instead of about 1 ms.
+
+    python -m pas.lcm_tools listen --lcm-url tcpq://127.0.0.1:7700 [--duration 10] [--every 1]
+        Prints every pas_lcm message through the guarded decoder (one line each, or one per
+        channel and period with --quiet), the per-channel rate, and what was rejected and why.
+
+    python -m pas.lcm_tools spy --lcm-url tcpq://127.0.0.1:7700 [--jar build/msgs/pas_lcm_types.jar]
+        lcm-spy with the generated Java types on its class path, so it decodes pas_lcm messages.
+        The jar is the CMake build's (target pas_lcm_java); without one it is generated with
+        lcm-gen --java and compiled with javac into the user cache.
+
+Helpers for tests and scripts: ``free_port()``, ``start_hub(port)`` (returns the process and its
+URL after the hub accepts connections), ``stop_process(proc)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import hashlib
+import os
+import re
+import selectors
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from pas.deploy import lcm_msgs as M
+
+__all__ = ["free_port", "lcm_jar", "start_hub", "stop_process", "types_jar", "TcpqHub", "main"]
+
+_REPO = Path(__file__).resolve().parents[3]
+
+
+def _site_root() -> Path:
+    import lcm
+
+    return Path(lcm.__file__).resolve().parents[1]
+
+
+def lcm_jar() -> Path:
+    jar = _site_root() / "share" / "java" / "lcm.jar"
+    if not jar.is_file():
+        raise FileNotFoundError(f"{jar}: the lcm wheel's Java library is missing")
+    return jar
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# ---- the tcpq hub -----------------------------------------------------------------------------
+
+_MAGIC_SERVER, _MAGIC_CLIENT, _VERSION = 0x287617FA, 0x287617FB, 0x0100
+_PUBLISH, _SUBSCRIBE, _UNSUBSCRIBE = 1, 2, 3
+_MAX_CHANNEL = 255                 # LCM allows 63; a longer one is a broken client
+_MAX_DATA = 80 * 1024 * 1024       # larger than any pas_lcm message (64 Mi grid cells)
+_MAX_BACKLOG = 16 * 1024 * 1024    # per-client output; beyond, messages are dropped for it
+
+
+class _Client:
+    def __init__(self, sock):
+        self.sock = sock
+        self.inbuf = bytearray()
+        self.out = collections.deque()
+        self.out_bytes = 0
+        self.greeted = False
+        self.subs: dict[str, re.Pattern] = {}
+        self.dropped = 0
+
+
+class TcpqHub:
+    """A single-threaded tcpq hub bound to 127.0.0.1 (see the module docstring).
+
+    Protocol (lcm_tcpq.c): the server sends MAGIC_SERVER, VERSION; the client sends MAGIC_CLIENT,
+    VERSION; then messages of big-endian uint32 fields: PUBLISH type, channel length, channel,
+    data length, data; SUBSCRIBE / UNSUBSCRIBE type, length, channel regex. A publish is relayed
+    to every client with a subscription whose regex matches the whole channel name (the sender
+    too, as LCM does). A client that breaks the protocol is disconnected.
+    """
+
+    def __init__(self, port: int, host: str = "127.0.0.1"):
+        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.listener.bind((host, port))
+        self.listener.listen(16)
+        self.listener.setblocking(False)
+        self.port = self.listener.getsockname()[1]
+        self.sel = selectors.DefaultSelector()
+        self.sel.register(self.listener, selectors.EVENT_READ, None)
+        self.clients: dict[socket.socket, _Client] = {}
+        self.relayed = 0
+        self.running = True
+
+    def _accept(self):
+        sock, _ = self.listener.accept()
+        sock.setblocking(False)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        c = _Client(sock)
+        self.clients[sock] = c
+        self.sel.register(sock, selectors.EVENT_READ, c)
+        self._queue(c, struct.pack(">II", _MAGIC_SERVER, _VERSION))
+
+    def _drop(self, c: _Client):
+        self.clients.pop(c.sock, None)
+        try:
+            self.sel.unregister(c.sock)
+        except (KeyError, ValueError):
+            pass
+        c.sock.close()
+
+    def _queue(self, c: _Client, data: bytes):
+        if c.out_bytes + len(data) > _MAX_BACKLOG:
+            c.dropped += 1
+            return
+        if not c.out:  # try at once; queue what the kernel does not take
+            try:
+                n = c.sock.send(data)
+            except BlockingIOError:
+                n = 0
+            except OSError:
+                self._drop(c)
+                return
+            data = data[n:]
+            if not data:
+                return
+        c.out.append(data)
+        c.out_bytes += len(data)
+        self.sel.modify(c.sock, selectors.EVENT_READ | selectors.EVENT_WRITE, c)
+
+    def _flush(self, c: _Client):
+        while c.out:
+            data = c.out[0]
+            try:
+                n = c.sock.send(data)
+            except BlockingIOError:
+                return
+            except OSError:
+                self._drop(c)
+                return
+            c.out_bytes -= n
+            if n < len(data):
+                c.out[0] = data[n:]
+                return
+            c.out.popleft()
+        self.sel.modify(c.sock, selectors.EVENT_READ, c)
+
+    def _parse(self, c: _Client) -> bool:
+        """Consumes whole messages from c.inbuf; False when the client broke the protocol."""
+        buf = c.inbuf
+        pos = 0
+        if not c.greeted:
+            if len(buf) < 8:
+                return True
+            magic, _ = struct.unpack_from(">II", buf)
+            if magic != _MAGIC_CLIENT:
+                return False
+            c.greeted, pos = True, 8
+        while len(buf) - pos >= 8:
+            mtype, clen = struct.unpack_from(">II", buf, pos)
+            if mtype not in (_PUBLISH, _SUBSCRIBE, _UNSUBSCRIBE) or clen > _MAX_CHANNEL:
+                return False
+            if mtype == _PUBLISH:
+                if len(buf) - pos < 8 + clen + 4:
+                    break
+                (dlen,) = struct.unpack_from(">I", buf, pos + 8 + clen)
+                if dlen > _MAX_DATA:
+                    return False
+                end = pos + 12 + clen + dlen
+                if len(buf) < end:
+                    break
+                channel = bytes(buf[pos + 8:pos + 8 + clen]).decode("utf-8", "replace")
+                msg = bytes(buf[pos:end])
+                for other in list(self.clients.values()):
+                    if any(p.fullmatch(channel) for p in other.subs.values()):
+                        self._queue(other, msg)
+                self.relayed += 1
+                pos = end
+            else:
+                end = pos + 8 + clen
+                if len(buf) < end:
+                    break
+                pattern = bytes(buf[pos + 8:end]).decode("utf-8", "replace")
+                if mtype == _SUBSCRIBE:
+                    try:
+                        c.subs[pattern] = re.compile(pattern)
+                    except re.error:
+                        return False
+                else:
+                    c.subs.pop(pattern, None)
+                pos = end
+        del buf[:pos]
+        return True
+
+    def _read(self, c: _Client):
+        try:
+            data = c.sock.recv(1 << 20)
+        except BlockingIOError:
+            return
+        except OSError:
+            data = b""
+        if not data:
+            self._drop(c)
+            return
+        if hasattr(socket, "TCP_QUICKACK"):  # ack at once, so the client's Nagle never waits
+            try:
+                c.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
+            except OSError:
+                pass
+        c.inbuf += data
+        if len(c.inbuf) > _MAX_DATA + 1024 or not self._parse(c):
+            self._drop(c)
+
+    def serve(self, duration: float | None = None):
+        end = time.monotonic() + duration if duration else float("inf")
+        while self.running and time.monotonic() < end:
+            for key, mask in self.sel.select(timeout=0.2):
+                if key.data is None:
+                    try:
+                        self._accept()
+                    except OSError:
+                        pass
+                    continue
+                c = key.data
+                if mask & selectors.EVENT_WRITE and c.sock in self.clients:
+                    self._flush(c)
+                if mask & selectors.EVENT_READ and c.sock in self.clients:
+                    self._read(c)
+        for c in list(self.clients.values()):
+            self._drop(c)
+        self.listener.close()
+
+
+def _serve_hub(port: int) -> None:
+    hub = TcpqHub(port)
+
+    def stop(*_):
+        hub.running = False
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    print(f"pas.lcm_tools: tcpq hub on 127.0.0.1:{hub.port}", flush=True)
+    hub.serve()
+
+
+def start_hub(port: int | None = None, timeout: float = 15.0, java: bool = False):
+    """Starts a hub process on 127.0.0.1:port; returns (Popen, 'tcpq://127.0.0.1:port')."""
+    port = port or free_port()
+    if java:
+        cmd = ["java", "-Djava.net.preferIPv4Stack=true", "-cp", str(lcm_jar()),
+               "lcm.lcm.TCPService", str(port)]
+    else:
+        cmd = [sys.executable, "-c",
+               "import sys; sys.path[:0] = sys.argv[2:]; from pas.deploy.lcm_tools import _serve_hub; "
+               "_serve_hub(int(sys.argv[1]))", str(port), str(Path(__file__).resolve().parents[2])]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise RuntimeError(f"lcm hub exited with {proc.returncode} (port {port} taken?)")
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                return proc, f"tcpq://127.0.0.1:{port}"
+        except OSError:
+            time.sleep(0.05)
+    stop_process(proc)
+    raise RuntimeError(f"lcm hub did not accept connections on port {port} within {timeout} s")
+
+
+def stop_process(proc, timeout: float = 5.0) -> None:
+    """SIGTERM, then SIGKILL after `timeout`; by PID only."""
+    if proc is None or proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout)
+
+
+def types_jar(explicit: str | None = None) -> Path:
+    """The pas_lcm Java types: `explicit`, a CMake build's jar, or one compiled into the cache."""
+    if explicit:
+        return Path(explicit)
+    builds = sorted(_REPO.glob("build*/msgs/pas_lcm_types.jar"), key=lambda p: p.stat().st_mtime)
+    if builds:
+        return builds[-1]
+    files = sorted((_REPO / "msgs").glob("*.lcm"))
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pas" / "lcmjava"
+    jar = cache / f"pas_lcm_types-{digest}.jar"
+    if jar.is_file():
+        return jar
+    cache.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=cache) as tmp:
+        src, cls = Path(tmp, "src"), Path(tmp, "classes")
+        subprocess.run([M._lcm_gen(), "--java", "--jpath", str(src), *map(str, files)],
+                       check=True, timeout=60)
+        subprocess.run(["javac", "-nowarn", "-cp", str(lcm_jar()), "-d", str(cls),
+                        *map(str, src.rglob("*.java"))], check=True, timeout=120)
+        part = Path(tmp, "types.jar")
+        subprocess.run(["jar", "cf", str(part), "-C", str(cls), "."], check=True, timeout=60)
+        os.replace(part, jar)
+    return jar
+
+
+def _describe(name: str, m) -> str:
+    if name == "observation_t":
+        return (f"seq {m.seq} ep {m.episode_id} kin {m.kinematics} pos ({m.x:.2f}, {m.y:.2f}) "
+                f"th {m.theta:.2f} v ({m.vx:.2f}, {m.vy:.2f}) goal ({m.goal_x:.2f}, "
+                f"{m.goal_y:.2f}) grid {m.num_frames}x{m.rows}x{m.cols}")
+    if name == "velocity_cmd_t":
+        vals = f"v {m.v:.3f} omega {m.omega:.3f}" if m.kinematics else \
+            f"vx {m.vx:.3f} vy {m.vy:.3f}"
+        return (f"seq {m.seq} {vals} answers obs {m.obs_seq} (ep {m.episode_id}) "
+                f"inference {m.inference_ms:.1f} ms")
+    return (f"seq {m.seq} state {m.state} answered {m.answered} skipped {m.skipped} rejected "
+            f"{m.rejected} latency p50 {m.latency_p50_ms:.1f} p99 {m.latency_p99_ms:.1f} ms")
+
+
+def listen(url: str, duration: float | None, every: float, quiet: bool, out=sys.stdout) -> dict:
+    import lcm
+
+    lc = lcm.LCM(url)
+    counts: collections.Counter = collections.Counter()
+    window: collections.Counter = collections.Counter()
+    rejects = M.RejectCounter()
+
+    def handler(channel, data):
+        try:
+            name, msg = M.decode_any(data)
+        except M.MessageRejected as e:
+            rejects.add(e.reason)
+            print(f"{time.time():.3f} {channel}: REJECTED {e}", file=out, flush=True)
+            return
+        except Exception as e:  # noqa: BLE001
+            rejects.add("decoder_error")
+            print(f"{time.time():.3f} {channel}: REJECTED {e!r}", file=out, flush=True)
+            return
+        counts[channel] += 1
+        window[channel] += 1
+        if not quiet:
+            print(f"{time.time():.3f} {channel} {name}: {_describe(name, msg)}", file=out,
+                  flush=True)
+
+    lc.subscribe(".*", handler)
+    start = last = time.monotonic()
+    end = start + duration if duration else float("inf")
+    while time.monotonic() < end:
+        lc.handle_timeout(100)
+        now = time.monotonic()
+        if now - last >= every:
+            rates = ", ".join(f"{c} {n / (now - last):.1f} Hz" for c, n in sorted(window.items()))
+            print(f"-- rates: {rates or 'silence'}; rejected {rejects.total} "
+                  f"{dict(rejects.by_reason) if rejects.total else ''}", file=out, flush=True)
+            window.clear()
+            last = now
+    return {"counts": dict(counts), "rejected": dict(rejects.by_reason)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pas.lcm_tools", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    h = sub.add_parser("hub", help="run the Java TCP hub on 127.0.0.1")
+    h.add_argument("--port", type=int, default=7700)
+    h.add_argument("--java", action="store_true",
+                   help="run the lcm wheel's Java hub instead (slower, binds every interface)")
+    li = sub.add_parser("listen", help="print decoded messages and rates")
+    li.add_argument("--lcm-url", default="tcpq://127.0.0.1:7700")
+    li.add_argument("--duration", type=float, default=None, help="stop after this many s")
+    li.add_argument("--every", type=float, default=1.0, help="rate report period [s]")
+    li.add_argument("--quiet", action="store_true", help="rates only")
+    sp = sub.add_parser("spy", help="lcm-spy with the pas_lcm Java types")
+    sp.add_argument("--lcm-url", default="tcpq://127.0.0.1:7700")
+    sp.add_argument("--jar", default=None, help="types jar (default: build*/msgs/ or generated)")
+    sub.add_parser("gen-jar", help="print the path of the pas_lcm types jar (building it)")
+    args = ap.parse_args(argv)
+    if args.cmd == "hub":
+        if args.java:
+            os.execvp("java", ["java", "-Djava.net.preferIPv4Stack=true", "-cp", str(lcm_jar()),
+                               "lcm.lcm.TCPService", str(args.port)])
+        _serve_hub(args.port)
+        return 0
+    if args.cmd == "listen":
+        try:
+            listen(args.lcm_url, args.duration, args.every, args.quiet)
+        except KeyboardInterrupt:
+            pass
+        return 0
+    jar = types_jar(getattr(args, "jar", None))
+    if args.cmd == "gen-jar":
+        print(jar)
+        return 0
+    env = dict(os.environ)
+    env["CLASSPATH"] = f"{jar}:{env['CLASSPATH']}" if env.get("CLASSPATH") else str(jar)
+    spy = _site_root() / "bin" / "lcm-spy"
+    os.execve(str(spy), [str(spy), f"--lcm-url={args.lcm_url}"], env)
+    return 0

@@ -1,0 +1,434 @@
+"""Pictures of one episode: an animation (GIF and MP4) and a trajectory plot.
+
+Usage::
+
+    python -m pas.render --method obs-orca --seed 1000 --out docs/results/episode_obs_orca
+    python -m pas.render --checkpoint runs/pas_vae --seed 1003 --out runs/pas_vae/render
+
+Writes into ``--out``:
+
+- ``seed<S>.gif`` and ``seed<S>.mp4``: one frame per step (real time at the default 4 fps). Left,
+  the world view: the robot (yellow disk, velocity arrow), its goal (star), the humans coloured
+  blue when detected in the current observation, magenta when seen within the last 1 s (4 steps),
+  red when occluded (not seen for longer, or never), with their last positions fading behind
+  them; the laser field of view (the 3 m circle) and the laser returns. Beside it the current
+  observation grid O_t and ground-truth grid G_t of the frame (robot-centred, world-axis-aligned;
+  white free, grey unknown, black occupied) and, for VAE checkpoints, the decoded PaS estimate.
+- ``seed<S>_trajectory.png``: the whole episode like the paper's figures: paths of the robot and
+  every human, their disks every ``--traj-every`` steps fading from old to new, disk edges
+  coloured by visibility at that time.
+- ``seed<S>.json``: outcome, steps, the command and the config hash.
+
+The env resets itself when an episode ends, so the last frame's humans are their positions one
+step earlier advanced by their velocity (the robot and both grids are exact); the frame says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from pas.config import ConfigError, config_hash, load_config
+from pas.util import atomic_write_bytes, default_file_mode
+
+__all__ = ["EpisodeRecord", "record_episode", "render_animation", "render_trajectory", "main"]
+
+ROBOT_COLOR = "#FFD300"
+SEEN_COLOR = "tab:blue"
+RECENT_COLOR = "magenta"
+OCCLUDED_COLOR = "tab:red"
+RECENT_STEPS = 4  # "seen within the last 1 s" at dt = 0.25 s
+
+
+@dataclass
+class EpisodeRecord:
+    """Everything drawn, per frame t = 0 .. T (T = steps; frame T is the state after the end)."""
+
+    seed: int
+    method: str
+    time_step: float
+    robot_radius: float
+    fov_radius: float
+    grid_extent: float                      # half width of the grids [m]
+    goal: np.ndarray                        # (2,)
+    robot: list = field(default_factory=list)      # (2,) positions
+    robot_vel: list = field(default_factory=list)  # (2,)
+    humans: list = field(default_factory=list)     # (H, 5): x, y, vx, vy, r
+    status: list = field(default_factory=list)     # (H,) int: 0 seen now, 1 within 1 s, 2 occluded
+    returns: list = field(default_factory=list)    # (K, 2) laser return points (world)
+    obs: list = field(default_factory=list)        # (G, G) uint8 codes of O_t
+    gt: list = field(default_factory=list)         # (G, G) uint8 codes of G_t
+    decoded: list = field(default_factory=list)    # (G, G) float estimates (VAE checkpoints)
+    outcome: str = ""
+
+    @property
+    def steps(self) -> int:
+        return len(self.robot) - 1
+
+
+def _visibility(state: dict) -> np.ndarray:
+    detected = np.asarray(state["detected"]).astype(bool)
+    last = np.asarray(state["last_seen_step"])
+    recent = (last >= 0) & (last >= int(state["step"]) - RECENT_STEPS)
+    return np.where(detected, 0, np.where(recent, 1, 2))
+
+
+def _returns(state: dict, angle_min: float, increment: float, range_max: float) -> np.ndarray:
+    r = np.asarray(state["scan"], np.float64)
+    ang = float(state["robot_heading"]) + angle_min + increment * np.arange(r.size)
+    ok = np.isfinite(r) & (r < range_max)
+    p = np.asarray(state["robot_position"], np.float64)
+    return np.stack([p[0] + r[ok] * np.cos(ang[ok]), p[1] + r[ok] * np.sin(ang[ok])], axis=1)
+
+
+def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
+    """Plays test seed ``seed`` with ``policy`` (see ``pas.evaluate``) and records every frame."""
+    from pas import _core
+    from pas.config import config_to_dict
+    from pas.sim.envs import INFO_NAMES, CrowdVectorEnv
+
+    # Next-step autoreset: the step that ends the episode leaves the env in its final state.
+    from gymnasium.vector import AutoresetMode
+    env = CrowdVectorEnv(1, cfg.env, seed_base=int(seed), num_threads=1, copy=True,
+                         autoreset_mode=AutoresetMode.NEXT_STEP)
+    laser = _core.Laser(config_to_dict(cfg.env.laser))
+    angle_min, inc = laser.angle_min, laser.angle_increment
+    g = cfg.env.grid
+    obs, _ = env.reset()
+    policy.reset(1)
+    s0 = env.env_state(0)
+    rec = EpisodeRecord(seed=int(seed), method=cfg.method, time_step=cfg.env.scenario.time_step,
+                        robot_radius=float(s0["robot_radius"]), fov_radius=g.fov_radius,
+                        grid_extent=g.size * g.resolution / 2, goal=np.asarray(s0["goal"]))
+
+    def add(state, o, decoded):
+        rec.robot.append(np.asarray(state["robot_position"], np.float64))
+        rec.robot_vel.append(np.asarray(state["robot_velocity"], np.float64))
+        rec.humans.append(np.asarray(state["humans"], np.float64).copy())
+        rec.status.append(_visibility(state))
+        rec.returns.append(_returns(state, angle_min, inc, cfg.env.laser.range_max))
+        rec.obs.append(o["grid"][0, -1].copy())
+        rec.gt.append(o["gt"][0, -1].copy())
+        if decoded is not None:
+            rec.decoded.append(np.asarray(decoded[0], np.float32))
+
+    start = np.ones(1, bool)
+    try:
+        while True:
+            state = env.env_state(0)
+            add(state, obs, policy.decode(obs))
+            actions = policy.act(env, obs, start)
+            obs, _, term, trunc, info = env.step(actions)
+            start[:] = False
+            if term[0] or trunc[0]:
+                break
+        rec.outcome = INFO_NAMES.get(int(info["code"][0]), str(int(info["code"][0])))
+        add(env.env_state(0), obs, policy.decode(obs))
+    finally:
+        env.close()
+    return rec
+
+
+# ---- drawing ------------------------------------------------------------------------------------
+
+
+def _mpl():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return matplotlib, plt
+
+
+STATUS_COLORS = (SEEN_COLOR, RECENT_COLOR, OCCLUDED_COLOR)
+# Grid codes 0 free, 1 unknown, 2 occupied -> RGB (white, grey, black); RGB images skip the
+# colormap on every frame.
+_CODE_RGB = np.array([[255, 255, 255], [128, 128, 128], [0, 0, 0]], np.uint8)
+
+
+def _value_rgb(values: np.ndarray) -> np.ndarray:
+    """Values in [0, 1] (1 occupied) -> grey-level RGB uint8."""
+    g = np.clip(255.0 * (1.0 - values), 0, 255).astype(np.uint8)
+    return np.repeat(g[..., None], 3, axis=-1)
+
+
+def _world_limits(rec: EpisodeRecord, margin: float = 1.0) -> tuple[float, float, float, float]:
+    pts = np.concatenate([np.stack(rec.robot), rec.goal[None]])
+    lo = np.minimum(pts.min(axis=0) - margin, -6.0)
+    hi = np.maximum(pts.max(axis=0) + margin, 6.0)
+    return lo[0], hi[0], lo[1], hi[1]
+
+
+def _grid_panel(ax, title: str, extent: float, robot_radius: float, fov_radius: float):
+    """A grid panel; returns its image and the artists drawn over it (all animated)."""
+    from matplotlib.patches import Circle
+    ax.set_title(title, fontsize=9)
+    im = ax.imshow(np.zeros((2, 2, 3), np.uint8), origin="lower",
+                   extent=(-extent, extent, -extent, extent), interpolation="nearest")
+    over = [ax.add_patch(Circle((0, 0), robot_radius, fill=False, ec=ROBOT_COLOR, lw=1.2)),
+            ax.add_patch(Circle((0, 0), fov_radius, fill=False, ec="tab:green", lw=0.6, ls="--"))]
+    ax.set_xticks([])
+    ax.set_yticks([])
+    return im, over
+
+
+def render_animation(rec: EpisodeRecord, fps: float = 4.0, dpi: int = 80) -> list[np.ndarray]:
+    """The frames (RGB uint8 arrays) of the animation of ``rec``."""
+    _, plt = _mpl()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+
+    panels = 3 + bool(rec.decoded)
+    # Pixel sizes that are multiples of 16 (what H.264 encoders want).
+    width_px, height_px = 352 * panels + 32, 384
+    fig = plt.figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
+    widths = [1.35] + [1.0] * (panels - 1)
+    gs = fig.add_gridspec(1, panels, width_ratios=widths, left=0.03, right=0.99, bottom=0.06,
+                          top=0.88, wspace=0.08)
+    ax = fig.add_subplot(gs[0])
+    x0, x1, y0, y1 = _world_limits(rec)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=7)
+    ax.plot(*rec.goal, marker="*", ms=14, color="tab:red", mec="k", zorder=5)
+    fov = Circle((0, 0), rec.fov_radius, fill=False, ec="tab:green", lw=0.8, ls="--", zorder=1)
+    ax.add_patch(fov)
+    scan = ax.scatter(np.zeros(0), np.zeros(0), s=9, c="tab:orange", zorder=2, lw=0)
+    h = len(rec.humans[0])
+    trails = [[Circle((0, 0), 0.1, fill=False, lw=1.0, zorder=3) for _ in range(h)]
+              for _ in range(3)]
+    for row, alpha in zip(trails, (0.4, 0.25, 0.1)):
+        for c in row:
+            c.set_alpha(alpha)
+            ax.add_patch(c)
+    humans = [Circle((0, 0), 0.1, fill=False, lw=1.8, zorder=4) for _ in range(h)]
+    for c in humans:
+        ax.add_patch(c)
+    robot = Circle((0, 0), rec.robot_radius, fc=ROBOT_COLOR, ec="k", lw=0.8, zorder=6)
+    ax.add_patch(robot)
+    arrow = ax.quiver([0], [0], [0], [0], angles="xy", scale_units="xy", scale=1, width=0.006,
+                      color="k", zorder=7)
+    ax.legend(handles=[Line2D([], [], marker="o", ls="", mfc="none", mec=c, label=l)
+                       for c, l in zip(STATUS_COLORS, ("seen now", "seen < 1 s ago", "occluded"))],
+              loc="upper right", fontsize=7, framealpha=0.8)
+    title = fig.text(0.5, 0.95, "", ha="center", va="center", fontsize=10)
+    names = ["observation O_t", "ground truth G_t"] + (["PaS estimate"] if rec.decoded else [])
+    ims, overlays = [], []
+    for k, name in enumerate(names):
+        gax = fig.add_subplot(gs[1 + k])
+        im, over = _grid_panel(gax, name, rec.grid_extent, rec.robot_radius, rec.fov_radius)
+        ims.append(im)
+        overlays += over + list(gax.spines.values())  # frames drawn over the image
+
+    # Blitting: the axes, ticks and legend are drawn once; each frame redraws only what moves.
+    animated = ([fov, scan] + [c for row in trails for c in row] + humans + [robot, arrow, title]
+                + ims + overlays)
+    for a in animated:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    frames = []
+    for t in range(rec.steps + 1):
+        p, v = rec.robot[t], rec.robot_vel[t]
+        robot.center = p
+        fov.center = p
+        arrow.set_offsets([p])
+        arrow.set_UVC([v[0]], [v[1]])
+        scan.set_offsets(rec.returns[t] if len(rec.returns[t]) else np.zeros((0, 2)))
+        for k, c in enumerate(humans):
+            x, y, _, _, r = rec.humans[t][k]
+            c.center, c.radius = (x, y), r
+            c.set_edgecolor(STATUS_COLORS[rec.status[t][k]])
+        for back, row in enumerate(trails, start=1):
+            for k, c in enumerate(row):
+                tb = max(t - back, 0)
+                x, y, _, _, r = rec.humans[tb][k]
+                c.center, c.radius = (x, y), r
+                c.set_edgecolor(STATUS_COLORS[rec.status[tb][k]])
+                c.set_visible(t - back >= 0)
+        last = t == rec.steps
+        note = f" -- {rec.outcome}" if last else ""
+        title.set_text(f"{rec.method}   seed {rec.seed}   step {t}   t = {t * rec.time_step:5.2f} s"
+                       f"{note}")
+        ims[0].set_data(_CODE_RGB[rec.obs[t]])
+        ims[1].set_data(_CODE_RGB[rec.gt[t]])
+        if rec.decoded:
+            ims[2].set_data(_value_rgb(rec.decoded[t]))
+        canvas.restore_region(background)
+        for a in animated:
+            fig.draw_artist(a)
+        frames.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    plt.close(fig)
+    return frames
+
+
+def render_trajectory(rec: EpisodeRecord, path: Path, every: int = 8, dpi: int = 150) -> None:
+    """The whole episode in one picture (PNG at ``path``, written atomically)."""
+    matplotlib, plt = _mpl()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+
+    fig, ax = plt.subplots(figsize=(6.4, 6.4), dpi=dpi)
+    x0, x1, y0, y1 = _world_limits(rec)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    robot = np.stack(rec.robot)
+    humans = np.stack(rec.humans)  # (T + 1, H, 5)
+    h = humans.shape[1]
+    cmap = matplotlib.colormaps["jet"]
+    colors = [cmap(k / max(h - 1, 1)) for k in range(h)]
+    ax.plot(robot[:, 0], robot[:, 1], color="k", lw=1.2, zorder=3)
+    for k in range(h):
+        ax.plot(humans[:, k, 0], humans[:, k, 1], color=colors[k], lw=0.8, zorder=2)
+    times = list(range(0, rec.steps + 1, every))
+    if times[-1] != rec.steps:
+        times.append(rec.steps)
+    for t in times:
+        alpha = 0.15 + 0.85 * (t / max(rec.steps, 1))
+        ax.add_patch(Circle(robot[t], rec.robot_radius, fc=ROBOT_COLOR, ec="k", lw=0.6,
+                            alpha=alpha, zorder=5))
+        ax.annotate(f"{t * rec.time_step:g}", robot[t], fontsize=6, ha="center", va="center",
+                    zorder=6)
+        for k in range(h):
+            x, y, _, _, r = humans[t, k]
+            ec = matplotlib.colors.to_rgba(STATUS_COLORS[rec.status[t][k]], 0.3 + 0.7 * alpha)
+            fc = matplotlib.colors.to_rgba(colors[k], 0.5 * alpha)
+            ax.add_patch(Circle((x, y), r, fc=fc, ec=ec, lw=1.6, zorder=4))
+    ax.plot(*robot[0], marker="s", color="k", ms=5, zorder=6)
+    ax.plot(*rec.goal, marker="*", ms=16, color="tab:red", mec="k", zorder=6)
+    ax.legend(handles=[Line2D([], [], color="k", label="robot (labels: time [s])")] +
+              [Line2D([], [], marker="o", ls="", mfc="none", mec=c, label=l)
+               for c, l in zip(STATUS_COLORS, ("seen now", "seen < 1 s ago", "occluded"))],
+              loc="upper right", fontsize=7, framealpha=0.8)
+    ax.set_title(f"{rec.method}, seed {rec.seed}: {rec.outcome} after "
+                 f"{rec.steps * rec.time_step:g} s "
+                 f"(disks every {every * rec.time_step:g} s, older fainter)", fontsize=9)
+    fig.tight_layout()
+    import io
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _write_video(frames: list[np.ndarray], path: Path, fps: float) -> None:
+    """GIF or MP4 (by suffix) via imageio, through a temporary file and os.replace."""
+    import imageio.v2 as imageio
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        if path.suffix == ".gif":
+            # One palette for the whole clip (the frames share their few colours): much faster
+            # than quantising every frame, and no colour flicker.
+            from PIL import Image
+            sample = np.concatenate(frames[::max(1, len(frames) // 8)] + [frames[-1]], axis=0)
+            palette = Image.fromarray(sample).quantize(colors=128, dither=Image.Dither.NONE)
+            images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
+                      for f in frames]
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                           duration=round(1000.0 / fps), loop=0, optimize=False)
+        else:
+            with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
+                                    macro_block_size=16, ffmpeg_log_level="error") as w:
+                for f in frames:
+                    w.append_data(f)
+        os.chmod(tmp, default_file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+# ---- command line -------------------------------------------------------------------------------
+
+
+def _parser() -> argparse.ArgumentParser:
+    from pas.cli import nonneg_int, positive_int
+    from pas.eval.evaluate import ORCA_METHODS
+    p = argparse.ArgumentParser(prog="python -m pas.render",
+                                description="Animate one episode (GIF, MP4) and plot its "
+                                            "trajectory (PNG).")
+    p.add_argument("--method", choices=ORCA_METHODS, help="model-based robot")
+    p.add_argument("--checkpoint", metavar="DIR|FILE.pt",
+                   help="learned policy instead of --method: a run folder or one of its "
+                        "weights files")
+    p.add_argument("--seed", type=nonneg_int, default=1000, help="episode seed (default 1000)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--config", metavar="F", action="append", default=[],
+                   help="YAML file of overrides (repeatable)")
+    p.add_argument("--set", metavar="K=V", action="append", default=[], dest="overrides",
+                   help="override one value")
+    p.add_argument("--fps", type=float, default=4.0, help="frames per second (4 = real time)")
+    p.add_argument("--dpi", type=positive_int, default=80, help="animation resolution")
+    p.add_argument("--traj-every", type=positive_int, default=8,
+                   help="trajectory plot: disks every N steps (default 8 = 2 s)")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="torch device (checkpoint)")
+    p.add_argument("--no-mp4", action="store_true", help="GIF and PNG only")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from pas.eval.evaluate import (check_checkpoint, check_writable_dir, load_checkpoint_agent,
+                              make_policy)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if (args.method is None) == (args.checkpoint is None):
+        parser.error("give exactly one of --method or --checkpoint")
+    if not (0 < args.fps <= 60):
+        parser.error(f"--fps should be in (0, 60], got {args.fps}")
+    out = Path(args.out)
+    check_writable_dir(out)
+    agent = None
+    try:
+        if args.checkpoint:
+            check_checkpoint(args.checkpoint)
+            base = load_config(args.config, args.overrides)
+            agent = load_checkpoint_agent(args.checkpoint, args.device or base.train.device)
+            cfg = load_config(args.config, args.overrides, base=agent.config)
+        else:
+            cfg = load_config(args.config, args.overrides + [f"method={args.method}"])
+    except (ConfigError, FileNotFoundError) as e:
+        raise SystemExit(f"error: {e}") from None
+
+    t0 = time.perf_counter()
+    rec = record_episode(cfg, make_policy(cfg.method, cfg, agent), args.seed)
+    t_rec = time.perf_counter() - t0
+    frames = render_animation(rec, args.fps, args.dpi)
+    t_draw = time.perf_counter() - t0 - t_rec
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"seed{args.seed}"
+    files = [out / f"{stem}.gif"] + ([] if args.no_mp4 else [out / f"{stem}.mp4"])
+    for f in files:
+        _write_video(frames, f, args.fps)
+    png = out / f"{stem}_trajectory.png"
+    render_trajectory(rec, png, args.traj_every)
+    wall = time.perf_counter() - t0
+    summary = {
+        "method": cfg.method, "checkpoint": args.checkpoint, "seed": args.seed,
+        "outcome": rec.outcome, "steps": rec.steps, "time_s": rec.steps * rec.time_step,
+        "frames": len(frames), "files": [f.name for f in files] + [png.name],
+        "command": "python -m pas.render " + shlex.join(argv),
+        "config_hash": config_hash(cfg), "wall_time_s": round(wall, 2),
+    }
+    atomic_write_bytes(out / f"{stem}.json", (json.dumps(summary, indent=2) + "\n").encode())
+    print(f"seed {args.seed}: {rec.outcome} after {rec.steps} steps; {len(frames)} frames drawn "
+          f"in {t_draw:.1f} s, total {wall:.1f} s -> {', '.join(str(f) for f in files + [png])}")
+    return 0

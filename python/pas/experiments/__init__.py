@@ -1,0 +1,1 @@
+"""Experiments over many runs: ``pas.experiments.sweep`` (``python -m pas.sweep``, Ray)."""

@@ -1,0 +1,226 @@
+"""GT-VAE pre-training (SPEC section 4, upstream notes 4.7).
+
+    python -m pas.pretrain --config configs/gt_vae.yaml --out runs/gt_vae [--epochs N] [--device auto]
+
+1. Collect ground-truth grids G_t from episodes driven by the ORCA robot that sees every human
+   (``pretrain.driver``; upstream: ORCA too), on three disjoint seed ranges: train / val / test
+   (``pretrain.*_episodes``, ``pretrain.*_seed_base``; upstream 1000 / 100 / 200 episodes).
+   Every step's G_t is kept, from the first observation of an episode to the one before its end.
+2. Train the GT-VAE on single frames with the ELBO (summed squared error / batch + kl_coef * KL),
+   Adam (lr 1e-3, weight decay 1e-5), batch 16, shuffled, last partial batch dropped (upstream).
+3. After every epoch: validation loss (eval mode: BatchNorm running statistics, latent mean),
+   ``gt_vae.pt`` written atomically, TensorBoard scalars, ``reconstructions.png`` (rows of input |
+   reconstruction). At the end: test loss, ``metrics.json``, the resolved ``config.yaml``.
+
+``gt_vae.pt`` (a dict: model state, channels, latent_dim, epoch, val_loss) is what
+``ppo.gt_vae`` points the VAE methods at; the channels must match the policy config's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from pas.learn.agent import resolve_device
+from pas.config import Config, ConfigError, config_to_dict, load_config, save_config
+from pas.util import atomic_write_bytes
+from pas.sim.envs import CrowdVectorEnv
+from pas.learn.models.vae import GTVAE, elbo_loss
+
+__all__ = ["collect_frames", "collect_gt_frames", "evaluate_vae", "main"]
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m pas.pretrain", description=__doc__.split("\n")[0])
+    p.add_argument("--config", required=True, help="YAML of overrides (configs/gt_vae.yaml)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--epochs", type=int, help="override pretrain.epochs")
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
+    p.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="config overrides (repeatable), e.g. pretrain.epochs=20")
+    return p.parse_args(argv)
+
+
+def collect_frames(cfg: Config, episodes: int, seed_base: int, keep: dict[str, int],
+                   num_envs: int = 50) -> dict[str, torch.Tensor]:
+    """Grids from `episodes` episodes driven by the ORCA robot (``pretrain.driver``) on seeds
+    seed_base .. seed_base + episodes - 1 (each exactly once), every step from an episode's
+    first observation to the one before its end. keep: observation key -> how many of its
+    newest frames, e.g. {"gt": 1}; each comes back as uint8 codes (M, frames, H, W)."""
+    n = max(d for d in range(1, min(episodes, num_envs) + 1) if episodes % d == 0)
+    per_env = episodes // n
+    env = CrowdVectorEnv(n, cfg.env, seed_base=seed_base, copy=False)
+    obs, _ = env.reset()
+    orca = config_to_dict(cfg.robot_orca)
+    ground_truth = cfg.pretrain.driver == "gt-orca"
+    count = np.zeros(n, np.int64)
+    frames: dict[str, list] = {k: [] for k in keep}
+    while (count < per_env).any():
+        active = count < per_env
+        for k, c in keep.items():
+            frames[k].append(obs[k][active, -c:].copy())
+        obs, _, term, trunc, _ = env.step(env.orca_actions(ground_truth, orca))
+        count += term | trunc
+    env.close()
+    return {k: torch.from_numpy(np.concatenate(v)) for k, v in frames.items()}
+
+
+def collect_gt_frames(cfg: Config, episodes: int, seed_base: int, num_envs: int = 50) -> torch.Tensor:
+    """G_t codes (M, 1, H, W) uint8 (0 free, 2 occupied) from `episodes` ORCA-driven episodes on
+    seeds seed_base .. seed_base + episodes - 1 (each exactly once)."""
+    return collect_frames(cfg, episodes, seed_base, {"gt": 1}, num_envs)["gt"]
+
+
+@torch.no_grad()
+def evaluate_vae(model: GTVAE, frames: torch.Tensor, kl_coef: float, device,
+                 batch_size: int = 256) -> dict:
+    """Mean per-frame ELBO terms over `frames` (uint8 codes) in eval mode."""
+    model.eval()
+    tot = {"loss": 0.0, "rec": 0.0, "kl": 0.0}
+    for i in range(0, len(frames), batch_size):
+        x = frames[i:i + batch_size].to(device).float() * 0.5
+        recon, mu, logvar = model(x)
+        loss, rec, kl = elbo_loss(recon, x, mu, logvar, kl_coef)
+        for k, v in (("loss", loss), ("rec", rec), ("kl", kl)):
+            tot[k] += float(v) * len(x)
+    return {k: v / len(frames) for k, v in tot.items()}
+
+
+def save_grid_rows(columns: list[torch.Tensor], titles: list[str], path: Path) -> None:
+    """PNG of grids in [0, 1]: one column per tensor (n, H, W), one row per sample."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(columns[0])
+    fig, ax = plt.subplots(n, len(columns), figsize=(2 * len(columns), 2 * n), squeeze=False)
+    for c, (col, title) in enumerate(zip(columns, titles)):
+        for r in range(n):
+            ax[r, c].imshow(col[r].cpu().numpy(), origin="lower", cmap="gray_r", vmin=0, vmax=1)
+            ax[r, c].set_xticks([])
+            ax[r, c].set_yticks([])
+        ax[0, c].set_title(title, fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+@torch.no_grad()
+def save_reconstructions(model: GTVAE, frames: torch.Tensor, path: Path, device, n: int = 8) -> None:
+    """PNG with n rows: input G_t | reconstruction (eval mode, latent mean)."""
+    model.eval()
+    idx = torch.linspace(0, len(frames) - 1, n).long()
+    x = frames[idx].to(device).float() * 0.5
+    recon = model(x)[0]
+    save_grid_rows([x[:, 0], recon[:, 0]], ["input G_t", "reconstruction"], path)
+
+
+def save_weights(state: dict, path: Path, what: str, key: str, **meta) -> None:
+    """Writes {key: state, **meta} atomically, refusing non-finite weights."""
+    if not all(torch.isfinite(v).all() for v in state.values() if v.is_floating_point()):
+        raise RuntimeError(f"{what} weights are not finite: checkpoint not written")
+    buf = io.BytesIO()
+    torch.save({key: state, **meta}, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def save_gt_vae(model: GTVAE, path: Path, **meta) -> None:
+    save_weights(model.state_dict(), path, "GT-VAE", "model", channels=list(model.channels),
+                 latent_dim=model.latent_dim, **meta)
+
+
+def prepare_run(cfg: Config, out: Path, prog: str) -> torch.device:
+    """Output folder with the resolved config, seed, torch threads; returns the device."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        save_config(cfg, out / "config.yaml")
+    except OSError as e:
+        raise SystemExit(f"{prog}: output folder {out} is not writable: {e.strerror or e}")
+    torch.manual_seed(cfg.train.seed)
+    if cfg.train.torch_threads:
+        torch.set_num_threads(cfg.train.torch_threads)
+    return resolve_device(cfg.train.device)
+
+
+def cli_overrides(args: argparse.Namespace) -> list[str]:
+    """--set, --epochs and --device as config overrides."""
+    overrides = list(args.set)
+    if args.epochs is not None:
+        overrides.append(f"pretrain.epochs={args.epochs}")
+    if args.device is not None:
+        overrides.append(f"train.device={args.device}")
+    return overrides
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    cfg = load_config([args.config], cli_overrides(args))
+    pc = cfg.pretrain
+    out = Path(args.out)
+    device = prepare_run(cfg, out, "pas.pretrain")
+
+    t0 = time.perf_counter()
+    data = {name: collect_gt_frames(cfg, episodes, seed)
+            for name, episodes, seed in (("train", pc.train_episodes, pc.train_seed_base),
+                                         ("val", pc.val_episodes, pc.val_seed_base),
+                                         ("test", pc.test_episodes, pc.test_seed_base))}
+    print(f"pas.pretrain: collected {', '.join(f'{k} {len(v)}' for k, v in data.items())} "
+          f"frames in {time.perf_counter() - t0:.1f} s")
+
+    model = GTVAE(cfg.model.channels, cfg.model.latent_dim).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=pc.learning_rate,
+                                 weight_decay=pc.weight_decay)
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+    writer = SummaryWriter(str(out / "tb"))
+    train = data["train"]
+    steps_per_epoch = len(train) // pc.batch_size  # drop_last, as upstream
+    if steps_per_epoch == 0:
+        raise SystemExit(f"pas.pretrain: {len(train)} training frames < batch {pc.batch_size}")
+    gen = torch.Generator().manual_seed(cfg.train.seed)
+    best_val = math.inf
+    bar = tqdm(range(pc.epochs), unit="epoch", dynamic_ncols=True,
+               mininterval=0.1 if sys.stderr.isatty() else 10.0)
+    for epoch in bar:
+        model.train()
+        perm = torch.randperm(len(train), generator=gen)
+        run = {"loss": 0.0, "rec": 0.0, "kl": 0.0}
+        for b in range(steps_per_epoch):
+            x = train[perm[b * pc.batch_size:(b + 1) * pc.batch_size]].to(device).float() * 0.5
+            recon, mu, logvar = model(x)
+            loss, rec, kl = elbo_loss(recon, x, mu, logvar, pc.kl_coef)
+            if not torch.isfinite(loss):
+                raise SystemExit(f"pas.pretrain: non-finite loss at epoch {epoch + 1}")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            for k, v in (("loss", loss), ("rec", rec), ("kl", kl)):
+                run[k] += v.item() / steps_per_epoch
+        val = evaluate_vae(model, data["val"], pc.kl_coef, device)
+        for k in run:
+            writer.add_scalar(f"train/{k}", run[k], epoch + 1)
+            writer.add_scalar(f"val/{k}", val[k], epoch + 1)
+        best_val = min(best_val, val["loss"])
+        save_gt_vae(model, out / "gt_vae.pt", epoch=epoch + 1, val_loss=val["loss"])
+        save_reconstructions(model, data["val"], out / "reconstructions.png", device)
+        bar.set_postfix(train=f"{run['loss']:.1f}", val=f"{val['loss']:.1f}", refresh=False)
+    bar.close()
+    writer.close()
+    test = evaluate_vae(model, data["test"], pc.kl_coef, device)
+    metrics = {"epochs": pc.epochs, "frames": {k: len(v) for k, v in data.items()},
+               "final_train": run, "val": val, "best_val_loss": best_val, "test": test,
+               "wall_time_s": time.perf_counter() - t0}
+    atomic_write_bytes(out / "metrics.json", json.dumps(metrics, indent=2).encode())
+    print(f"pas.pretrain: val loss {val['loss']:.2f} (reconstruction {val['rec']:.2f}, "
+          f"KL {val['kl']:.1f}), test loss {test['loss']:.2f}; wrote {out / 'gt_vae.pt'}")
+    return 0
