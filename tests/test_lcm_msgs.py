@@ -5,6 +5,7 @@ lengths, NaN, out-of-range), and a mutation fuzz (every mutated message is eithe
 valid message or rejected with a reason; nothing else escapes).
 """
 
+import collections
 import math
 import random
 import struct
@@ -143,7 +144,7 @@ def test_mutation_fuzz_never_escapes():
     """Random byte flips, cuts and extensions: decoded and valid, or MessageRejected."""
     rng = random.Random(0)
     seeds = [make_obs(1, 8, 8).encode(), make_cmd().encode(), make_hb().encode()]
-    decoded = rejected = 0
+    decoded, reasons = collections.Counter(), collections.Counter()
     for i in range(6000):
         data = bytearray(rng.choice(seeds))
         for _ in range(rng.randint(1, 4)):
@@ -156,9 +157,15 @@ def test_mutation_fuzz_never_escapes():
                 data += bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
         try:
             name, msg = M.decode_any(bytes(data))
-            decoded += 1
-            if name == "velocity_cmd_t":
-                assert all(math.isfinite(getattr(msg, f)) for f in ("vx", "vy", "v", "omega"))
-        except M.MessageRejected:
-            rejected += 1
-    assert rejected > 1000 and decoded + rejected == 6000
+        except M.MessageRejected as e:
+            reasons[e.reason] += 1
+            continue
+        decoded[name] += 1
+        if name == "velocity_cmd_t":
+            assert all(math.isfinite(getattr(msg, f)) for f in ("vx", "vy", "v", "omega"))
+        # what was accepted is a valid message: it re-encodes to the same bytes
+        assert msg.encode() == bytes(data)
+    # Both outcomes are reached: every type decodes now and then (a decoder that refuses
+    # everything fails), most mutations are refused, for several reasons.
+    assert set(decoded) == {"observation_t", "velocity_cmd_t", "heartbeat_t"}, decoded
+    assert sum(reasons.values()) > 3000 and len(reasons) >= 4, reasons

@@ -106,8 +106,13 @@ def fuzz(name: str, n: int, seed: int):
 
 @pytest.mark.parametrize("name", TYPES)
 def test_mutated_messages_are_decoded_or_rejected_fuzz_test(name):
-    accepted, reasons, growth = fuzz(name, scale(3000, 3000), seed=TYPES.index(name))
-    assert sum(reasons.values()) > 0 and accepted > 0  # the mutator reaches both outcomes
+    n = scale(3000, 3000)
+    accepted, reasons, growth = fuzz(name, n, seed=TYPES.index(name))
+    # The mutator reaches both outcomes (counts include the 2000 warm-up messages): most
+    # mutations are refused, for several reasons, and some still decode; a decoder that accepted
+    # everything, or refused everything for one reason, fails here.
+    assert 10 <= accepted <= (n + 2000) // 2, (accepted, dict(reasons))
+    assert len(reasons) >= 3, dict(reasons)
     assert growth <= 16 * 1024
 
 
@@ -140,7 +145,5 @@ def test_committed_corpus_replays_cleanly():
 def test_non_bytes_inputs_are_rejected():
     for bad in [None, 3, "text", [1, 2, 3], bytearray(b"\0" * 200), memoryview(b"\0" * 200)]:
         for dec in list(DECODERS.values()) + [M.decode_any]:
-            try:
+            with pytest.raises(M.MessageRejected):  # rejected, never accepted, nothing else
                 dec(bad)
-            except M.MessageRejected:
-                pass
