@@ -6,11 +6,13 @@ forward pass), and one run of each real command line.
 """
 
 import json
+import math
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -44,15 +46,57 @@ def exported(agent, tmp_path_factory):
     return out, meta
 
 
+@torch.no_grad()
+def eager_vs_scripted(agent, scripted, records) -> tuple[float, float, float]:
+    """max |delta action|, max |delta hidden| over `records` (each side carries its own hidden
+    state, reset at episode starts), and the spread of the eager actions (a policy whose action
+    never changes would make the comparison empty)."""
+    h_eager = agent.initial_state(1)
+    h_ts = torch.zeros(1, int(agent.model.rnn_hidden))
+    d_act = d_hid = 0.0
+    actions = []
+    for r in records:
+        a_eager, h_eager = agent.act(r, h_eager, r["start"], deterministic=True)
+        if r["start"][0]:
+            h_ts = torch.zeros_like(h_ts)
+        grid = torch.from_numpy(np.ascontiguousarray(r[agent.input_key]))
+        a_ts, h_ts = scripted(grid, torch.from_numpy(r["state"]), h_ts)
+        d_act = max(d_act, float(np.max(np.abs(a_eager - a_ts.numpy()))))
+        d_hid = max(d_hid, float((h_eager.cpu() - h_ts).abs().max()))
+        actions.append(a_eager)
+    return d_act, d_hid, float(np.ptp(np.concatenate(actions), axis=0).min())
+
+
 def test_parity_with_eager_agent(agent, exported):
     out, meta = exported
     assert meta["parity"]["max_abs_diff"] <= E.PARITY_TOL
-    # And independently of the export's own check: load the file and compare again.
+    # And independently of the export's own check: load the file and compare again, the
+    # recurrent state as well as the action.
     sha, m2 = E.verify_model_file(out)
     assert sha == meta["sha256"] and m2["config_hash"] == meta["config_hash"]
     scripted = torch.jit.load(str(out))
     records = E.record_observations(agent.config, agent, steps=30, seed=1003)
-    assert E.parity_check(agent, scripted, records) <= E.PARITY_TOL
+    d_act, d_hid, spread = eager_vs_scripted(agent, scripted, records)
+    assert d_act <= E.PARITY_TOL and d_hid <= E.PARITY_TOL
+    assert spread > 1e-3  # the actions vary: the comparison is not between constants
+
+
+class _Drift(torch.nn.Module):
+    """The scripted module with its hidden output off by 1e-3: what parity must catch."""
+
+    def __init__(self, inner):
+        super().__init__()
+        self.inner = inner
+
+    def forward(self, grid, state, hidden):
+        a, h = self.inner(grid, state, hidden)
+        return a, h + 1e-3
+
+
+def test_parity_catches_a_diverging_hidden_state(agent, exported):
+    records = E.record_observations(agent.config, agent, steps=8, seed=1003)
+    _, d_hid, _ = eager_vs_scripted(agent, _Drift(torch.jit.load(str(exported[0]))), records)
+    assert d_hid > E.PARITY_TOL
 
 
 def test_metadata_contents(exported):
@@ -166,3 +210,12 @@ def test_goal_seeker_export(tmp_path):
     meta = E.export_goal_seeker(load_config([], ["env.scenario.kinematics=unicycle"]), out)
     assert meta["kinematics"] == "unicycle" and meta["parity"]["max_abs_diff"] <= E.PARITY_TOL
     E.verify_model_file(out)
+    # The loaded file: actions towards the goal, hidden state passed through unchanged.
+    scripted = torch.jit.load(str(out))
+    state = torch.tensor([[3.0, 4.0, 0.0, 0.0, math.atan2(-4.0, -3.0), 0.0, 0.0]])
+    hidden = torch.randn(1, 8)
+    grid = torch.zeros(1, 4, 100, 100, dtype=torch.uint8)
+    action, h = scripted(grid, state, hidden)
+    assert torch.equal(h, hidden)
+    # facing the goal at rest: full dv towards it (clipped later), no turn
+    assert float(action[0, 0]) > 0 and abs(float(action[0, 1])) < 1e-6
