@@ -8,6 +8,7 @@ choices and documentation, as markdown. ``python -m pas.config --markdown`` prin
 from __future__ import annotations
 
 import dataclasses
+import textwrap
 
 from pas.config.schema import SCHEMA_VERSION, Config
 
@@ -84,7 +85,7 @@ def markdown_reference() -> str:
         lines.append(f"## {title}\n")
         doc = (cls.__doc__ or "").strip()
         if doc and not doc.startswith(cls.__name__ + "("):
-            lines.append(" ".join(doc.split()).replace("``", "`") + "\n")
+            lines.append(textwrap.fill(" ".join(doc.split()).replace("``", "`"), 100) + "\n")
         lines.append("| key | type | default | range | meaning |")
         lines.append("|---|---|---|---|---|")
         for f in leaves:
