@@ -8,6 +8,8 @@
 #include <memory>
 #include <set>
 #include <string>
+#include <type_traits>
+#include <vector>
 
 #include "pas/batch_env.h"
 #include "pas/bench.h"
@@ -25,16 +27,23 @@ namespace {
 class DictReader {
  public:
   DictReader(const py::dict& d, std::string prefix) : d_(d), prefix_(std::move(prefix)) {}
+  // Reads d[key] into out when present; an enum field takes one of rule.choices.
   template <typename T>
-  void get(const char* key, T& out) {
+  void get(const char* key, T& out, const ParamRule& rule) {
     seen_.insert(key);
     if (!d_.contains(key)) return;
     py::object value = d_[key];
-    try {
-      out = value.cast<T>();
-    } catch (const py::cast_error&) {
-      throw py::type_error(prefix_ + key + " has the wrong type: " +
-                           std::string(py::str(py::type::handle_of(value).attr("__name__"))));
+    if constexpr (std::is_enum_v<T>) {
+      const std::string name = cast<std::string>(key, value);
+      for (int k = 0; k < rule.num_choices; ++k) {
+        if (name == rule.choices[k]) {
+          out = static_cast<T>(k);
+          return;
+        }
+      }
+      throw py::value_error(prefix_ + key + " must be " + rule.text() + ", got '" + name + "'");
+    } else {
+      out = cast<T>(key, value);
     }
   }
   py::dict sub(const char* key) {
@@ -42,7 +51,6 @@ class DictReader {
     if (!d_.contains(key)) return py::dict();
     return d_[key].cast<py::dict>();
   }
-  bool has(const char* key) const { return d_.contains(key); }
   void finish() const {
     for (auto item : d_) {
       const std::string k = py::str(item.first);
@@ -51,107 +59,101 @@ class DictReader {
   }
 
  private:
+  template <typename T>
+  T cast(const char* key, const py::object& value) const {
+    try {
+      return value.cast<T>();
+    } catch (const py::cast_error&) {
+      throw py::type_error(prefix_ + key + " has the wrong type: " +
+                           std::string(py::str(py::type::handle_of(value).attr("__name__"))));
+    }
+  }
+
   py::dict d_;
   std::string prefix_;
   std::set<std::string> seen_;
 };
 
-LaserParams laser_from(const py::dict& d) {
-  LaserParams p;
-  DictReader r(d, "laser.");
-  r.get("num_beams", p.num_beams);
-  r.get("fov", p.fov);
-  r.get("range_min", p.range_min);
-  r.get("range_max", p.range_max);
+// Reads the fields of one parameter table (for_each_field) from a dict; unknown keys fail.
+template <typename Params>
+void read_fields(DictReader& r, Params& p) {
+  Params::for_each_field(p, [&r](const char* key, auto& field, const ParamRule& rule) {
+    r.get(key, field, rule);
+  });
+}
+
+template <typename Params>
+Params section_from(const py::dict& d, const char* prefix) {
+  Params p;
+  DictReader r(d, prefix);
+  read_fields(r, p);
   r.finish();
   p.validate();
   return p;
 }
 
-GridParams grid_from(const py::dict& d) {
-  GridParams p;
-  DictReader r(d, "grid.");
-  r.get("size", p.size);
-  r.get("resolution", p.resolution);
-  r.get("fov_radius", p.fov_radius);
-  r.get("heading_aligned", p.heading_aligned);
-  r.finish();
-  p.validate();
-  return p;
-}
-
-ScenarioParams scenario_from(const py::dict& d) {
-  ScenarioParams p;
-  DictReader r(d, "scenario.");
-  r.get("time_step", p.time_step);
-  r.get("max_steps", p.max_steps);
-  r.get("num_humans", p.num_humans);
-  r.get("human_radius_min", p.human_radius_min);
-  r.get("human_radius_max", p.human_radius_max);
-  r.get("human_speed_min", p.human_speed_min);
-  r.get("human_speed_max", p.human_speed_max);
-  r.get("circle_radius", p.circle_radius);
-  r.get("spawn_noise", p.spawn_noise);
-  r.get("spawn_gap", p.spawn_gap);
-  r.get("orca_neighbor_dist", p.orca_neighbor_dist);
-  r.get("orca_time_horizon", p.orca_time_horizon);
-  r.get("orca_time_horizon_obst", p.orca_time_horizon_obst);
-  r.get("orca_radius_pad", p.orca_radius_pad);
-  r.get("orca_safety_space", p.orca_safety_space);
-  std::string kin = "holonomic";
-  r.get("kinematics", kin);
-  if (kin == "holonomic") p.kinematics = Kinematics::kHolonomic;
-  else if (kin == "unicycle") p.kinematics = Kinematics::kUnicycle;
-  else throw py::value_error("scenario.kinematics must be 'holonomic' or 'unicycle', got '" + kin + "'");
-  r.get("robot_radius", p.robot_radius);
-  r.get("robot_max_speed", p.robot_max_speed);
-  r.get("robot_max_accel", p.robot_max_accel);
-  r.get("unicycle_max_dv", p.unicycle_max_dv);
-  r.get("unicycle_max_dtheta", p.unicycle_max_dtheta);
-  r.get("start_half_width", p.start_half_width);
-  r.get("min_start_goal_dist", p.min_start_goal_dist);
-  r.get("success_reward", p.success_reward);
-  r.get("collision_penalty", p.collision_penalty);
-  r.get("discomfort_dist", p.discomfort_dist);
-  r.get("discomfort_penalty_factor", p.discomfort_penalty_factor);
-  r.get("progress_factor", p.progress_factor);
-  r.get("spin_penalty", p.spin_penalty);
-  r.get("back_penalty", p.back_penalty);
-  r.finish();
-  p.validate();
-  return p;
+LaserParams laser_from(const py::dict& d) { return section_from<LaserParams>(d, "laser."); }
+GridParams grid_from(const py::dict& d) { return section_from<GridParams>(d, "grid."); }
+RobotOrcaParams robot_orca_from(const py::dict& d) {
+  return section_from<RobotOrcaParams>(d, "robot_orca.");
 }
 
 EnvParams env_from(const py::dict& d) {
   EnvParams p;
   DictReader r(d, "");
-  p.scenario = scenario_from(r.sub("scenario"));
+  p.scenario = section_from<ScenarioParams>(r.sub("scenario"), "scenario.");
   p.laser = laser_from(r.sub("laser"));
   p.grid = grid_from(r.sub("grid"));
-  std::string src = "scan";
-  r.get("grid_source", src);
-  if (src == "scan") p.grid_source = GridSource::kScan;
-  else if (src == "analytic") p.grid_source = GridSource::kAnalytic;
-  else throw py::value_error("grid_source must be 'scan' or 'analytic', got '" + src + "'");
-  r.get("obs_frames", p.obs_frames);
-  r.get("gt_frames", p.gt_frames);
+  read_fields(r, p);
   r.finish();
   p.validate();
   return p;
 }
 
-RobotOrcaParams robot_orca_from(const py::dict& d) {
-  RobotOrcaParams p;
-  DictReader r(d, "robot_orca.");
-  r.get("neighbor_dist", p.neighbor_dist);
-  r.get("max_neighbors", p.max_neighbors);
-  r.get("time_horizon", p.time_horizon);
-  r.get("time_horizon_obst", p.time_horizon_obst);
-  r.get("safety_space", p.safety_space);
-  r.get("pref_speed", p.pref_speed);
-  r.finish();
-  p.validate();
-  return p;
+// {key: (default, lo, hi, lo_open, choices)} of one table: the defaults of the C++ struct and
+// the bounds its validation uses (None: no bound / not a choice).
+template <typename Params>
+void add_spec(py::dict& out) {
+  const Params defaults{};
+  Params::for_each_field(defaults, [&out](const char* key, const auto& value,
+                                          const ParamRule& rule) {
+    using T = std::decay_t<decltype(value)>;
+    py::object fallback, lo = py::none(), hi = py::none(), choices = py::none();
+    if constexpr (std::is_enum_v<T>) {
+      fallback = py::str(rule.choices[static_cast<int>(value)]);
+      py::tuple names(rule.num_choices);
+      for (int k = 0; k < rule.num_choices; ++k) names[k] = py::str(rule.choices[k]);
+      choices = names;
+    } else {
+      fallback = py::cast(value);
+      auto bound = [](double v) -> py::object {
+        if (std::isinf(v)) return py::none();
+        if constexpr (std::is_integral_v<T>) return py::int_(static_cast<long long>(v));
+        return py::float_(v);
+      };
+      lo = bound(rule.lo);
+      hi = bound(rule.hi);
+    }
+    out[key] = py::make_tuple(fallback, lo, hi, rule.lo_open, choices);
+  });
+}
+
+py::dict env_param_spec() {
+  py::dict out, scenario, laser, grid;
+  add_spec<ScenarioParams>(scenario);
+  add_spec<LaserParams>(laser);
+  add_spec<GridParams>(grid);
+  out["scenario"] = scenario;
+  out["laser"] = laser;
+  out["grid"] = grid;
+  add_spec<EnvParams>(out);
+  return out;
+}
+
+py::dict robot_orca_param_spec() {
+  py::dict out;
+  add_spec<RobotOrcaParams>(out);
+  return out;
 }
 
 // ---- arrays -----------------------------------------------------------------------------------
@@ -227,6 +229,52 @@ py::array_t<std::uint8_t> new_grid(const GridParams& g) {
   return py::array_t<std::uint8_t>({g.size, g.size});
 }
 
+// ---- output buffers (kBatchBuffers of batch_env.h) --------------------------------------------
+
+const char* type_name(BufferType t) {
+  switch (t) {
+    case BufferType::kGrid: return "grid";
+    case BufferType::kFloat32: return "float32";
+    case BufferType::kUint8: return "uint8";
+    case BufferType::kInt32: return "int32";
+    case BufferType::kUint64: return "uint64";
+  }
+  throw std::logic_error("unknown BufferType");
+}
+
+py::dtype dtype_of(BufferType t) {
+  switch (t) {
+    case BufferType::kFloat32: return py::dtype::of<float>();
+    case BufferType::kUint8: return py::dtype::of<std::uint8_t>();
+    case BufferType::kInt32: return py::dtype::of<std::int32_t>();
+    case BufferType::kUint64: return py::dtype::of<std::uint64_t>();
+    case BufferType::kGrid: break;  // the caller's grid dtype
+  }
+  throw std::logic_error("the grid dtype is chosen by set_buffers");
+}
+
+// Dimension names, as pas.sim.envs.make_buffers resolves them.
+py::tuple shape_names(BufferShape s) {
+  switch (s) {
+    case BufferShape::kObsStack: return py::make_tuple("num_envs", "obs_frames", "size", "size");
+    case BufferShape::kGtStack: return py::make_tuple("num_envs", "gt_frames", "size", "size");
+    case BufferShape::kState: return py::make_tuple("num_envs", "state_dim");
+    case BufferShape::kPerEnv: return py::make_tuple("num_envs");
+  }
+  throw std::logic_error("unknown BufferShape");
+}
+
+std::vector<py::ssize_t> shape_of(BufferShape s, py::ssize_t n, const EnvParams& p) {
+  const py::ssize_t g = p.grid.size;
+  switch (s) {
+    case BufferShape::kObsStack: return {n, p.obs_frames, g, g};
+    case BufferShape::kGtStack: return {n, p.gt_frames, g, g};
+    case BufferShape::kState: return {n, p.state_dim()};
+    case BufferShape::kPerEnv: return {n};
+  }
+  throw std::logic_error("unknown BufferShape");
+}
+
 // ---- BatchEnv wrapper -------------------------------------------------------------------------
 
 struct PyBatchEnv {
@@ -261,6 +309,17 @@ void init_env(py::module_& m) {
 
   m.def("validate_env_params", [](const py::dict& d) { env_from(d); },
         "Checks an env parameter dict; raises ValueError/TypeError naming the bad key.");
+  m.def("env_param_spec", &env_param_spec,
+        "Every env parameter the core reads, nested like the dict it takes: "
+        "{key: (default, lo, hi, lo_open, choices)} (None: no bound / not a choice). "
+        "Cross-field rules (max >= min) are not listed.");
+  m.def("robot_orca_param_spec", &robot_orca_param_spec,
+        "The same for the robot ORCA parameters of BatchEnv.orca_actions.");
+  py::list buffers;
+  for (const BufferSlot& slot : kBatchBuffers)
+    buffers.append(py::make_tuple(slot.name, type_name(slot.type), shape_names(slot.shape),
+                                  slot.required));
+  m.attr("BATCH_BUFFERS") = py::tuple(buffers);  // (name, dtype or "grid", dims, required)
 
   py::class_<Laser>(m, "Laser")
       .def(py::init([](const py::dict& d) { return Laser(laser_from(d)); }), py::arg("params"))
@@ -358,49 +417,37 @@ void init_env(py::module_& m) {
           "set_buffers",
           [](PyBatchEnv& w, const py::dict& arrays, const std::string& grid_dtype) {
             const EnvParams& p = w.env->params();
-            const py::ssize_t n = w.env->num_envs(), g = p.grid.size;
+            const py::ssize_t n = w.env->num_envs();
             GridDtype dt;
             py::dtype gdt;
-            if (grid_dtype == "uint8") { dt = GridDtype::kUint8; gdt = py::dtype::of<std::uint8_t>(); }
-            else if (grid_dtype == "float16") { dt = GridDtype::kFloat16; gdt = py::dtype("float16"); }
-            else throw py::value_error("grid_dtype must be 'uint8' or 'float16', got '" + grid_dtype + "'");
-            const auto f32 = py::dtype::of<float>(), u8 = py::dtype::of<std::uint8_t>(),
-                       i32 = py::dtype::of<std::int32_t>(), u64 = py::dtype::of<std::uint64_t>();
-            struct Spec { const char* name; py::dtype dtype; std::vector<py::ssize_t> shape; bool required; void** slot; };
-            BatchBuffers b;
-            std::vector<Spec> specs = {
-                {"obs", gdt, {n, p.obs_frames, g, g}, true, reinterpret_cast<void**>(&b.obs)},
-                {"gt", gdt, {n, p.gt_frames, g, g}, false, reinterpret_cast<void**>(&b.gt)},
-                {"state", f32, {n, p.state_dim()}, true, reinterpret_cast<void**>(&b.state)},
-                {"reward", f32, {n}, true, reinterpret_cast<void**>(&b.reward)},
-                {"terminated", u8, {n}, true, reinterpret_cast<void**>(&b.terminated)},
-                {"truncated", u8, {n}, true, reinterpret_cast<void**>(&b.truncated)},
-                {"info", i32, {n}, true, reinterpret_cast<void**>(&b.info)},
-                {"min_dist", f32, {n}, true, reinterpret_cast<void**>(&b.min_dist)},
-                {"swept", u8, {n}, false, reinterpret_cast<void**>(&b.swept)},
-                {"final_obs", gdt, {n, p.obs_frames, g, g}, false, reinterpret_cast<void**>(&b.final_obs)},
-                {"final_gt", gdt, {n, p.gt_frames, g, g}, false, reinterpret_cast<void**>(&b.final_gt)},
-                {"final_state", f32, {n, p.state_dim()}, false, reinterpret_cast<void**>(&b.final_state)},
-                {"episode_seed", u64, {n}, false, reinterpret_cast<void**>(&b.episode_seed)},
-                {"episode_length", i32, {n}, false, reinterpret_cast<void**>(&b.episode_length)},
-                {"episode_return", f32, {n}, false, reinterpret_cast<void**>(&b.episode_return)},
-                {"episode_path_length", f32, {n}, false, reinterpret_cast<void**>(&b.episode_path_length)},
-                {"episode_discomfort_steps", i32, {n}, false, reinterpret_cast<void**>(&b.episode_discomfort_steps)},
-                {"episode_swept_collision", u8, {n}, false, reinterpret_cast<void**>(&b.episode_swept_collision)},
-            };
+            if (grid_dtype == "uint8") {
+              dt = GridDtype::kUint8;
+              gdt = py::dtype::of<std::uint8_t>();
+            } else if (grid_dtype == "float16") {
+              dt = GridDtype::kFloat16;
+              gdt = py::dtype("float16");
+            } else {
+              throw py::value_error("grid_dtype must be 'uint8' or 'float16', got '" +
+                                    grid_dtype + "'");
+            }
             std::set<std::string> known;
-            for (auto& s : specs) {
-              known.insert(s.name);
-              if (!arrays.contains(s.name) || arrays[s.name].is_none()) {
-                if (s.required) throw py::value_error(std::string("buffer '") + s.name + "' is required");
+            BatchBuffers b;
+            for (const BufferSlot& slot : kBatchBuffers) {
+              known.insert(slot.name);
+              if (!arrays.contains(slot.name) || arrays[slot.name].is_none()) {
+                if (slot.required)
+                  throw py::value_error(std::string("buffer '") + slot.name + "' is required");
                 continue;
               }
-              py::array a = arrays[s.name].cast<py::array>();
-              check_buffer(a, s.dtype, s.shape, s.name);
-              *s.slot = a.mutable_data();
+              py::array a = arrays[slot.name].cast<py::array>();
+              check_buffer(a, slot.type == BufferType::kGrid ? gdt : dtype_of(slot.type),
+                           shape_of(slot.shape, n, p), slot.name);
+              slot.assign(b, a.mutable_data());
             }
             for (auto item : arrays)
-              if (!known.count(py::str(item.first))) throw py::value_error("unknown buffer '" + std::string(py::str(item.first)) + "'");
+              if (!known.count(py::str(item.first)))
+                throw py::value_error("unknown buffer '" + std::string(py::str(item.first)) +
+                                      "'");
             w.env->set_buffers(b, dt);
             w.buffers = arrays;
           },

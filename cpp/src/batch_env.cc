@@ -4,6 +4,7 @@
 #include <cstring>
 #include <exception>
 #include <stdexcept>
+#include <string>
 
 namespace pas {
 namespace {
@@ -114,10 +115,9 @@ void BatchEnv::parallel_for(const std::function<void(int, int)>& fn) {
 }
 
 void BatchEnv::set_buffers(const BatchBuffers& buffers, GridDtype dtype) {
-  if (!buffers.obs || !buffers.state || !buffers.reward || !buffers.terminated ||
-      !buffers.truncated || !buffers.info || !buffers.min_dist)
-    throw std::invalid_argument("obs, state, reward, terminated, truncated, info and min_dist "
-                                "buffers are required");
+  for (const BufferSlot& slot : kBatchBuffers)
+    if (slot.required && !slot.get(buffers))
+      throw std::invalid_argument(std::string("buffer '") + slot.name + "' is required");
   buf_ = buffers;
   dtype_ = dtype;
   has_buffers_ = true;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <vector>
 
+#include "pas/common.h"
 #include "pas/grid.h"
 #include "pas/laser.h"
 #include "pas/orca.h"
@@ -13,7 +14,6 @@ namespace pas::bench {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-constexpr double kPi = 3.141592653589793;
 
 double elapsed_us(Clock::time_point t0) {
   return std::chrono::duration<double, std::micro>(Clock::now() - t0).count();

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
-#include <sstream>
 #include <stdexcept>
 
 #include "pas/orca.h"
@@ -12,23 +11,12 @@
 namespace pas {
 namespace {
 
-constexpr double kPi = 3.141592653589793;
 constexpr int kMaxSpawnTrials = 100;    // per human, as upstream
 constexpr int kMaxSpawnRestarts = 1000; // whole-crowd restarts before giving up
 
 using OrcaVec = orca::Vector2<double>;
 inline OrcaVec to_orca(const Vec2& v) { return {v.x(), v.y()}; }
 inline Vec2 from_orca(const OrcaVec& v) { return {v.x, v.y}; }
-
-void require(bool ok, const char* name, const char* rule, double value) {
-  if (!ok) {
-    std::ostringstream msg;
-    msg << name << " must be " << rule << ", got " << value;
-    throw std::invalid_argument(msg.str());
-  }
-}
-
-bool finite(double v) { return std::isfinite(v); }
 
 double wrap_angle(double a) {
   a = std::fmod(a + kPi, 2 * kPi);
@@ -39,82 +27,22 @@ double wrap_angle(double a) {
 }  // namespace
 
 void ScenarioParams::validate() const {
-  require(finite(time_step) && time_step > 0, "scenario.time_step", "> 0", time_step);
-  require(max_steps >= 1 && max_steps <= 1000000, "scenario.max_steps", "in [1, 1e6]", max_steps);
-  require(num_humans >= 0 && num_humans <= 1000, "scenario.num_humans", "in [0, 1000]",
-          num_humans);
-  require(finite(human_radius_min) && human_radius_min > 0, "scenario.human_radius_min", "> 0",
-          human_radius_min);
-  require(finite(human_radius_max) && human_radius_max >= human_radius_min,
-          "scenario.human_radius_max", ">= human_radius_min", human_radius_max);
-  require(finite(human_speed_min) && human_speed_min >= 0, "scenario.human_speed_min", ">= 0",
-          human_speed_min);
-  require(finite(human_speed_max) && human_speed_max >= human_speed_min,
-          "scenario.human_speed_max", ">= human_speed_min", human_speed_max);
-  require(finite(circle_radius) && circle_radius > 0, "scenario.circle_radius", "> 0",
-          circle_radius);
-  require(finite(spawn_noise) && spawn_noise >= 0, "scenario.spawn_noise", ">= 0", spawn_noise);
-  require(finite(spawn_gap) && spawn_gap >= 0, "scenario.spawn_gap", ">= 0", spawn_gap);
-  require(finite(orca_neighbor_dist) && orca_neighbor_dist >= 0, "scenario.orca_neighbor_dist",
-          ">= 0", orca_neighbor_dist);
-  require(finite(orca_time_horizon) && orca_time_horizon > 0, "scenario.orca_time_horizon",
-          "> 0", orca_time_horizon);
-  require(finite(orca_time_horizon_obst) && orca_time_horizon_obst > 0,
-          "scenario.orca_time_horizon_obst", "> 0", orca_time_horizon_obst);
-  require(finite(orca_radius_pad) && orca_radius_pad >= 0, "scenario.orca_radius_pad", ">= 0",
-          orca_radius_pad);
-  require(finite(orca_safety_space) && orca_safety_space >= 0, "scenario.orca_safety_space",
-          ">= 0", orca_safety_space);
-  require(finite(robot_radius) && robot_radius > 0, "scenario.robot_radius", "> 0",
-          robot_radius);
-  require(finite(robot_max_speed) && robot_max_speed > 0, "scenario.robot_max_speed", "> 0",
-          robot_max_speed);
-  require(finite(robot_max_accel) && robot_max_accel > 0, "scenario.robot_max_accel", "> 0",
-          robot_max_accel);
-  require(finite(unicycle_max_dv) && unicycle_max_dv > 0, "scenario.unicycle_max_dv", "> 0",
-          unicycle_max_dv);
-  require(finite(unicycle_max_dtheta) && unicycle_max_dtheta > 0,
-          "scenario.unicycle_max_dtheta", "> 0", unicycle_max_dtheta);
-  require(finite(start_half_width) && start_half_width > 0, "scenario.start_half_width", "> 0",
-          start_half_width);
-  require(finite(min_start_goal_dist) && min_start_goal_dist >= 0 &&
-              min_start_goal_dist < start_half_width * std::sqrt(2.0),
-          "scenario.min_start_goal_dist", "in [0, start_half_width * sqrt(2))",
-          min_start_goal_dist);
-  for (auto [name, v] : {std::pair{"scenario.success_reward", success_reward},
-                         {"scenario.collision_penalty", collision_penalty},
-                         {"scenario.discomfort_penalty_factor", discomfort_penalty_factor},
-                         {"scenario.progress_factor", progress_factor}}) {
-    require(finite(v), name, "finite", v);
-  }
-  // Subtracted from the reward: a negative weight would pay the robot for spinning or reversing.
-  require(finite(spin_penalty) && spin_penalty >= 0, "scenario.spin_penalty", ">= 0",
-          spin_penalty);
-  require(finite(back_penalty) && back_penalty >= 0, "scenario.back_penalty", ">= 0",
-          back_penalty);
-  require(finite(discomfort_dist) && discomfort_dist >= 0, "scenario.discomfort_dist", ">= 0",
-          discomfort_dist);
+  validate_fields(*this, "scenario.");
+  require(human_radius_max >= human_radius_min, "scenario.human_radius_max",
+          ">= human_radius_min", human_radius_max);
+  require(human_speed_max >= human_speed_min, "scenario.human_speed_max", ">= human_speed_min",
+          human_speed_max);
+  require(min_start_goal_dist < start_half_width * std::sqrt(2.0), "scenario.min_start_goal_dist",
+          "in [0, start_half_width * sqrt(2))", min_start_goal_dist);
 }
 
-void RobotOrcaParams::validate() const {
-  require(finite(neighbor_dist) && neighbor_dist >= 0, "robot_orca.neighbor_dist", ">= 0",
-          neighbor_dist);
-  require(max_neighbors >= 0, "robot_orca.max_neighbors", ">= 0", max_neighbors);
-  require(finite(time_horizon) && time_horizon > 0, "robot_orca.time_horizon", "> 0",
-          time_horizon);
-  require(finite(time_horizon_obst) && time_horizon_obst > 0, "robot_orca.time_horizon_obst",
-          "> 0", time_horizon_obst);
-  require(finite(safety_space) && safety_space >= 0, "robot_orca.safety_space", ">= 0",
-          safety_space);
-  require(finite(pref_speed) && pref_speed >= 0, "robot_orca.pref_speed", ">= 0", pref_speed);
-}
+void RobotOrcaParams::validate() const { validate_fields(*this, "robot_orca."); }
 
 void EnvParams::validate() const {
   scenario.validate();
   laser.validate();
   grid.validate();
-  require(obs_frames >= 1 && obs_frames <= 64, "obs_frames", "in [1, 64]", obs_frames);
-  require(gt_frames >= 1 && gt_frames <= 64, "gt_frames", "in [1, 64]", gt_frames);
+  validate_fields(*this, "");
 }
 
 CrowdEnv::CrowdEnv(const EnvParams& params)

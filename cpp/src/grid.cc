@@ -4,21 +4,10 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
-#include <sstream>
 #include <stdexcept>
 
 namespace pas {
 namespace {
-
-constexpr double kTwoPi = 6.283185307179586;
-
-void require(bool ok, const char* name, const char* rule, double value) {
-  if (!ok) {
-    std::ostringstream msg;
-    msg << name << " must be " << rule << ", got " << value;
-    throw std::invalid_argument(msg.str());
-  }
-}
 
 // True when the segment from the origin to q passes strictly within r of c.
 inline bool segment_hits_disk(double qx, double qy, double cx, double cy, double r2) {
@@ -32,10 +21,7 @@ inline bool segment_hits_disk(double qx, double qy, double cx, double cy, double
 }  // namespace
 
 void GridParams::validate() const {
-  require(size >= 8 && size <= 1024, "grid.size", "in [8, 1024]", size);
-  require(std::isfinite(resolution) && resolution > 0.0, "grid.resolution", "> 0", resolution);
-  require(std::isfinite(fov_radius) && fov_radius >= 0.0, "grid.fov_radius", ">= 0",
-          fov_radius);
+  validate_fields(*this, "grid.");
 }
 
 GridBuilder::GridBuilder(const GridParams& grid, const LaserParams& laser)
@@ -68,7 +54,7 @@ void GridBuilder::update_beams(double heading) const {
   if (cache_valid_ && rel == cached_heading_) return;
   const int nb = laser_.num_beams;
   const double a0 = laser_.angle_min(), inc = laser_.angle_increment();
-  const bool full = laser_.fov >= kTwoPi - 1e-12;
+  const bool full = laser_.fov >= kTwoPi - kFullCircleTolerance;
   for (std::size_t c = 0; c < fov_cells_.size(); ++c) {
     double bearing = std::atan2(fov_cells_[c].y, fov_cells_[c].x) - rel;
     // Bring the bearing into [a0, a0 + 2*pi).

@@ -3,23 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <sstream>
 #include <stdexcept>
 
 namespace pas {
-namespace {
-
-constexpr double kTwoPi = 6.283185307179586;
-
-void require(bool ok, const char* name, const char* rule, double value) {
-  if (!ok) {
-    std::ostringstream msg;
-    msg << name << " must be " << rule << ", got " << value;
-    throw std::invalid_argument(msg.str());
-  }
-}
-
-}  // namespace
 
 double min_distance_along(const Vec2& p0, const Vec2& p1) {
   const Vec2 d = p1 - p0;
@@ -30,22 +16,20 @@ double min_distance_along(const Vec2& p0, const Vec2& p1) {
 }
 
 double LaserParams::angle_increment() const {
-  return fov >= kTwoPi - 1e-12 ? kTwoPi / num_beams
-                               : (num_beams > 1 ? fov / (num_beams - 1) : 0.0);
+  return fov >= kTwoPi - kFullCircleTolerance ? kTwoPi / num_beams
+                                              : (num_beams > 1 ? fov / (num_beams - 1) : 0.0);
 }
 
-double LaserParams::angle_min() const { return fov >= kTwoPi - 1e-12 ? -kTwoPi / 2 : -fov / 2; }
+double LaserParams::angle_min() const {
+  return fov >= kTwoPi - kFullCircleTolerance ? -kTwoPi / 2 : -fov / 2;
+}
 
 void LaserParams::validate() const {
-  require(num_beams >= 1 && num_beams <= 1 << 20, "laser.num_beams", "in [1, 2^20]", num_beams);
-  require(std::isfinite(fov) && fov > 0.0 && fov <= kTwoPi + 1e-9, "laser.fov", "in (0, 2*pi]",
-          fov);
+  validate_fields(*this, "laser.");
   // A partial field of view puts beams on both edges, so it needs two (one has no spacing).
-  require(fov >= kTwoPi - 1e-12 || num_beams >= 2, "laser.num_beams",
+  require(fov >= kTwoPi - kFullCircleTolerance || num_beams >= 2, "laser.num_beams",
           ">= 2 for a partial field of view (fov < 2*pi)", num_beams);
-  require(std::isfinite(range_min) && range_min >= 0.0, "laser.range_min", ">= 0", range_min);
-  require(std::isfinite(range_max) && range_max > range_min, "laser.range_max", "> range_min",
-          range_max);
+  require(range_max > range_min, "laser.range_max", "> range_min", range_max);
 }
 
 Laser::Laser(const LaserParams& params) : params_(params) {
@@ -80,7 +64,7 @@ void Laser::scan(const Vec2& origin, double heading, const Circle* disks, int nu
 
   const double ch = std::cos(heading), sh = std::sin(heading);
   const double a0 = params_.angle_min(), inc = params_.angle_increment();
-  const bool full = params_.fov >= kTwoPi - 1e-12;
+  const bool full = params_.fov >= kTwoPi - kFullCircleTolerance;
 
   for (int i = 0; i < num_disks; ++i) {
     // Disk centre in the sensor frame.

@@ -18,6 +18,7 @@
 #include <functional>
 #include <mutex>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #include "pas/crowd.h"
@@ -47,6 +48,76 @@ struct BatchBuffers {
   float* episode_path_length = nullptr;        // optional (N,) [m]
   std::int32_t* episode_discomfort_steps = nullptr;  // optional (N,)
   std::uint8_t* episode_swept_collision = nullptr;   // optional (N,)
+};
+
+// The table of the buffers above, listed once: BatchEnv::set_buffers checks the required ones
+// from it, the binding checks and registers numpy arrays with it, and pas.sim.envs.make_buffers
+// allocates them from it (pas._core.BATCH_BUFFERS).
+enum class BufferType : int { kGrid, kFloat32, kUint8, kInt32, kUint64 };  // kGrid: grid dtype
+enum class BufferShape : int {
+  kObsStack,  // (N, obs_frames, size, size)
+  kGtStack,   // (N, gt_frames, size, size)
+  kState,     // (N, state_dim)
+  kPerEnv,    // (N,)
+};
+
+struct BufferSlot {
+  const char* name;
+  BufferType type;
+  BufferShape shape;
+  bool required;
+  void (*assign)(BatchBuffers&, void*);   // stores data in the member, converted to its type
+  const void* (*get)(const BatchBuffers&);
+};
+
+namespace detail {
+template <auto Member>
+void assign_buffer(BatchBuffers& b, void* data) {
+  using Pointer = std::remove_reference_t<decltype(b.*Member)>;
+  b.*Member = static_cast<Pointer>(data);
+}
+template <auto Member>
+const void* buffer_of(const BatchBuffers& b) {
+  return b.*Member;
+}
+template <auto Member>
+constexpr BufferSlot slot(const char* name, BufferType type, BufferShape shape, bool required) {
+  return {name, type, shape, required, &assign_buffer<Member>, &buffer_of<Member>};
+}
+}  // namespace detail
+
+inline constexpr BufferSlot kBatchBuffers[] = {
+    detail::slot<&BatchBuffers::obs>("obs", BufferType::kGrid, BufferShape::kObsStack, true),
+    detail::slot<&BatchBuffers::gt>("gt", BufferType::kGrid, BufferShape::kGtStack, false),
+    detail::slot<&BatchBuffers::state>("state", BufferType::kFloat32, BufferShape::kState, true),
+    detail::slot<&BatchBuffers::reward>("reward", BufferType::kFloat32, BufferShape::kPerEnv,
+                                        true),
+    detail::slot<&BatchBuffers::terminated>("terminated", BufferType::kUint8,
+                                            BufferShape::kPerEnv, true),
+    detail::slot<&BatchBuffers::truncated>("truncated", BufferType::kUint8, BufferShape::kPerEnv,
+                                           true),
+    detail::slot<&BatchBuffers::info>("info", BufferType::kInt32, BufferShape::kPerEnv, true),
+    detail::slot<&BatchBuffers::min_dist>("min_dist", BufferType::kFloat32, BufferShape::kPerEnv,
+                                          true),
+    detail::slot<&BatchBuffers::swept>("swept", BufferType::kUint8, BufferShape::kPerEnv, false),
+    detail::slot<&BatchBuffers::final_obs>("final_obs", BufferType::kGrid,
+                                           BufferShape::kObsStack, false),
+    detail::slot<&BatchBuffers::final_gt>("final_gt", BufferType::kGrid, BufferShape::kGtStack,
+                                          false),
+    detail::slot<&BatchBuffers::final_state>("final_state", BufferType::kFloat32,
+                                             BufferShape::kState, false),
+    detail::slot<&BatchBuffers::episode_seed>("episode_seed", BufferType::kUint64,
+                                              BufferShape::kPerEnv, false),
+    detail::slot<&BatchBuffers::episode_length>("episode_length", BufferType::kInt32,
+                                                BufferShape::kPerEnv, false),
+    detail::slot<&BatchBuffers::episode_return>("episode_return", BufferType::kFloat32,
+                                                BufferShape::kPerEnv, false),
+    detail::slot<&BatchBuffers::episode_path_length>("episode_path_length", BufferType::kFloat32,
+                                                     BufferShape::kPerEnv, false),
+    detail::slot<&BatchBuffers::episode_discomfort_steps>(
+        "episode_discomfort_steps", BufferType::kInt32, BufferShape::kPerEnv, false),
+    detail::slot<&BatchBuffers::episode_swept_collision>(
+        "episode_swept_collision", BufferType::kUint8, BufferShape::kPerEnv, false),
 };
 
 class BatchEnv {

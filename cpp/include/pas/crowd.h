@@ -12,6 +12,7 @@
 #include <memory>
 #include <vector>
 
+#include "pas/common.h"
 #include "pas/geometry.h"
 #include "pas/grid.h"
 #include "pas/laser.h"
@@ -25,9 +26,11 @@ class Simulator;
 }
 
 enum class Kinematics : int { kHolonomic = 0, kUnicycle = 1 };
+inline constexpr const char* kKinematicsNames[] = {"holonomic", "unicycle"};
 
 // How O_t is computed: ray casting the simulated laser (default), or exact analytic shadows.
 enum class GridSource : int { kScan = 0, kAnalytic = 1 };
+inline constexpr const char* kGridSourceNames[] = {"scan", "analytic"};
 
 // Per-step outcome codes; discomfort is reported when no episode end happened.
 enum InfoCode : std::int32_t {
@@ -75,6 +78,46 @@ struct ScenarioParams {
   double back_penalty = 0.0;           // unicycle: reward -= back_penalty * |v| when v < 0
 
   void validate() const;  // throws std::invalid_argument naming the parameter
+
+  // The parameter table: f(key, field, rule) for every field, in the order of the dict keys.
+  // validate(), the Python dict readers and pas._core.env_param_spec() all read it; the
+  // cross-field rules (max >= min, a reachable start) stay in validate().
+  template <typename Self, typename F>
+  static void for_each_field(Self& self, F&& f) {
+    using R = ParamRule;
+    f("time_step", self.time_step, R::above(0.0));
+    f("max_steps", self.max_steps, R::in(1, 1000000));
+    f("num_humans", self.num_humans, R::in(0, 1000));
+    f("human_radius_min", self.human_radius_min, R::above(0.0));
+    f("human_radius_max", self.human_radius_max, R::above(0.0));  // and >= min
+    f("human_speed_min", self.human_speed_min, R::at_least(0.0));
+    f("human_speed_max", self.human_speed_max, R::at_least(0.0));  // and >= min
+    f("circle_radius", self.circle_radius, R::above(0.0));
+    f("spawn_noise", self.spawn_noise, R::at_least(0.0));
+    f("spawn_gap", self.spawn_gap, R::at_least(0.0));
+    f("orca_neighbor_dist", self.orca_neighbor_dist, R::at_least(0.0));
+    f("orca_time_horizon", self.orca_time_horizon, R::above(0.0));
+    f("orca_time_horizon_obst", self.orca_time_horizon_obst, R::above(0.0));
+    f("orca_radius_pad", self.orca_radius_pad, R::at_least(0.0));
+    f("orca_safety_space", self.orca_safety_space, R::at_least(0.0));
+    f("kinematics", self.kinematics, R::one_of(kKinematicsNames));
+    f("robot_radius", self.robot_radius, R::above(0.0));
+    f("robot_max_speed", self.robot_max_speed, R::above(0.0));
+    f("robot_max_accel", self.robot_max_accel, R::above(0.0));
+    f("unicycle_max_dv", self.unicycle_max_dv, R::above(0.0));
+    f("unicycle_max_dtheta", self.unicycle_max_dtheta, R::above(0.0));
+    f("start_half_width", self.start_half_width, R::above(0.0));
+    f("min_start_goal_dist", self.min_start_goal_dist, R::at_least(0.0));  // < w * sqrt(2)
+    f("success_reward", self.success_reward, R::any());
+    f("collision_penalty", self.collision_penalty, R::any());
+    f("discomfort_dist", self.discomfort_dist, R::at_least(0.0));
+    f("discomfort_penalty_factor", self.discomfort_penalty_factor, R::any());
+    f("progress_factor", self.progress_factor, R::any());
+    // Subtracted from the reward: a negative weight would pay the robot for spinning or
+    // reversing.
+    f("spin_penalty", self.spin_penalty, R::at_least(0.0));
+    f("back_penalty", self.back_penalty, R::at_least(0.0));
+  }
 };
 
 // ORCA parameters of the model-based robot (gt-orca / obs-orca baselines and data collection).
@@ -86,6 +129,18 @@ struct RobotOrcaParams {
   double safety_space = 0.15;  // added to every radius, robot and human
   double pref_speed = 2.0;     // preferred speed towards the goal [m/s]
   void validate() const;
+
+  // The parameter table (see ScenarioParams::for_each_field).
+  template <typename Self, typename F>
+  static void for_each_field(Self& self, F&& f) {
+    using R = ParamRule;
+    f("neighbor_dist", self.neighbor_dist, R::at_least(0.0));
+    f("max_neighbors", self.max_neighbors, R::at_least(0));
+    f("time_horizon", self.time_horizon, R::above(0.0));
+    f("time_horizon_obst", self.time_horizon_obst, R::above(0.0));
+    f("safety_space", self.safety_space, R::at_least(0.0));
+    f("pref_speed", self.pref_speed, R::at_least(0.0));
+  }
 };
 
 struct EnvParams {
@@ -97,6 +152,14 @@ struct EnvParams {
   int gt_frames = 1;   // stacked ground-truth grids (4 for the Seq-GT methods)
   void validate() const;
   int state_dim() const { return scenario.kinematics == Kinematics::kUnicycle ? 7 : 4; }
+
+  // The parameter table of the top-level fields; the sections have their own.
+  template <typename Self, typename F>
+  static void for_each_field(Self& self, F&& f) {
+    f("grid_source", self.grid_source, ParamRule::one_of(kGridSourceNames));
+    f("obs_frames", self.obs_frames, ParamRule::in(1, 64));
+    f("gt_frames", self.gt_frames, ParamRule::in(1, 64));
+  }
 };
 
 struct StepResult {

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "pas/common.h"
 #include "pas/geometry.h"
 #include "pas/laser.h"
 
@@ -25,6 +26,15 @@ struct GridParams {
   bool heading_aligned = false;  // false: world axes (paper); true: robot axes
   void validate() const;      // throws std::invalid_argument naming the parameter
   int num_cells() const { return size * size; }
+
+  // The parameter table (see LaserParams::for_each_field).
+  template <typename Self, typename F>
+  static void for_each_field(Self& self, F&& f) {
+    f("size", self.size, ParamRule::in(8, 1024));
+    f("resolution", self.resolution, ParamRule::above(0.0));
+    f("fov_radius", self.fov_radius, ParamRule::at_least(0.0));
+    f("heading_aligned", self.heading_aligned, ParamRule::any());
+  }
 };
 
 // Builds ground-truth and observation grids. Not thread-safe (it caches the beam of every cell

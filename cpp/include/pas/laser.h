@@ -10,13 +10,14 @@
 #include <cstdint>
 #include <vector>
 
+#include "pas/common.h"
 #include "pas/geometry.h"
 
 namespace pas {
 
 struct LaserParams {
   int num_beams = 1440;               // beams per scan, >= 1
-  double fov = 6.283185307179586;     // angular field of view [rad], in (0, 2*pi]
+  double fov = kTwoPi;                // angular field of view [rad], in (0, 2*pi]
   double range_min = 0.0;             // shorter returns are invalid [m], >= 0
   double range_max = 25.0;            // no return beyond this [m], > range_min
 
@@ -25,6 +26,16 @@ struct LaserParams {
   double angle_increment() const;
   double angle_min() const;
   void validate() const;  // throws std::invalid_argument naming the parameter
+
+  // The parameter table: f(key, field, rule) for every field, in the order of the dict keys.
+  // validate(), the Python dict readers and pas._core.env_param_spec() all read it.
+  template <typename Self, typename F>
+  static void for_each_field(Self& self, F&& f) {
+    f("num_beams", self.num_beams, ParamRule::in(1, 1 << 20));
+    f("fov", self.fov, ParamRule::above_up_to(0.0, kTwoPi + 1e-9));
+    f("range_min", self.range_min, ParamRule::at_least(0.0));
+    f("range_max", self.range_max, ParamRule::above(0.0));  // and > range_min
+  }
 };
 
 class Laser {

@@ -102,6 +102,17 @@ class EnvConfig:
                          choices=("uint8", "float16"))
     num_threads: int = _f(1, "C++ worker threads stepping the batch", lo=1, hi=256)
 
+    def core_params(self) -> dict:
+        """The nested dict the compiled core takes: every field but PYTHON_ONLY_ENV_FIELDS."""
+        d = config_to_dict(self)
+        for name in PYTHON_ONLY_ENV_FIELDS:
+            d.pop(name)
+        return d
+
+
+# EnvConfig fields that stay in Python (buffer dtype, thread count); the core reads all others.
+PYTHON_ONLY_ENV_FIELDS = ("grid_dtype", "num_threads")
+
 
 @dataclass
 class RobotOrcaConfig:
@@ -296,10 +307,7 @@ class Config:
 
     def env_params(self) -> dict:
         """The nested dict the compiled core takes (everything but Python-side knobs)."""
-        d = config_to_dict(self.env)
-        d.pop("grid_dtype")
-        d.pop("num_threads")
-        return d
+        return self.env.core_params()
 
 def config_to_dict(obj) -> dict:
     out = {}

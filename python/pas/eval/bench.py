@@ -59,7 +59,7 @@ def bench_env(steps: int, repeats: int, threads: int = 1, source: str = "scan",
               num_envs: int = 16, clock=time.perf_counter) -> float:
     cfg = EnvConfig(grid_source=source)
     env = _core.BatchEnv(num_envs, core_params(cfg), 2000, threads)
-    env.set_buffers(make_buffers(num_envs, cfg), "uint8")
+    env.set_buffers(make_buffers(num_envs, cfg), cfg.grid_dtype)
     rng = np.random.default_rng(0)
     actions = [rng.uniform(-2, 2, (num_envs, 2)).astype(np.float32) for _ in range(64)]
 

@@ -67,39 +67,20 @@ def grid_values(grid: np.ndarray) -> np.ndarray:
 
 
 def core_params(config: EnvConfig) -> dict:
-    d = config_to_dict(config)
-    d.pop("grid_dtype")
-    d.pop("num_threads")
-    return d
+    """The parameter dict of ``_core.BatchEnv`` for ``config``."""
+    return config.core_params()
 
 
 def make_buffers(num_envs: int, config: EnvConfig, final: bool = True) -> dict[str, np.ndarray]:
-    """Output arrays for ``_core.BatchEnv.set_buffers``."""
-    g, n = config.grid.size, num_envs
-    dt = np.uint8 if config.grid_dtype == "uint8" else np.float16
-    sd = 7 if config.scenario.kinematics == "unicycle" else 4
-    b = {
-        "obs": np.zeros((n, config.obs_frames, g, g), dt),
-        "gt": np.zeros((n, config.gt_frames, g, g), dt),
-        "state": np.zeros((n, sd), np.float32),
-        "reward": np.zeros(n, np.float32),
-        "terminated": np.zeros(n, np.uint8),
-        "truncated": np.zeros(n, np.uint8),
-        "info": np.zeros(n, np.int32),
-        "min_dist": np.zeros(n, np.float32),
-        "swept": np.zeros(n, np.uint8),
-        "episode_seed": np.zeros(n, np.uint64),
-        "episode_length": np.zeros(n, np.int32),
-        "episode_return": np.zeros(n, np.float32),
-        "episode_path_length": np.zeros(n, np.float32),
-        "episode_discomfort_steps": np.zeros(n, np.int32),
-        "episode_swept_collision": np.zeros(n, np.uint8),
-    }
-    if final:
-        b["final_obs"] = np.zeros_like(b["obs"])
-        b["final_gt"] = np.zeros_like(b["gt"])
-        b["final_state"] = np.zeros_like(b["state"])
-    return b
+    """Output arrays for ``_core.BatchEnv.set_buffers``, one per ``_core.BATCH_BUFFERS`` entry
+    (without the ``final_*`` ones unless ``final``)."""
+    dims = {"num_envs": num_envs, "obs_frames": config.obs_frames,
+            "gt_frames": config.gt_frames, "size": config.grid.size,
+            "state_dim": 7 if config.scenario.kinematics == "unicycle" else 4}
+    grid = np.uint8 if config.grid_dtype == "uint8" else np.float16
+    return {name: np.zeros(tuple(dims[d] for d in shape), grid if dtype == "grid" else dtype)
+            for name, dtype, shape, _required in _core.BATCH_BUFFERS
+            if final or not name.startswith("final_")}
 
 
 def _spaces(config: EnvConfig):
