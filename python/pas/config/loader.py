@@ -6,6 +6,10 @@ work starts. The resolved configuration is saved beside every result and checkpo
 
 YAML 1.1 pitfalls are closed off: only ``true``/``false`` are booleans (``off``, ``NO`` stay
 strings and are then rejected where a bool is expected), and ``1e-3`` is a float.
+
+Schema versions: ``save_config`` writes ``schema_version`` (``SCHEMA_VERSION``, 2) first; a file
+without it is version 1. The options retired in version 2 (``schema.RETIRED``) are accepted only
+at the value at which they did nothing, and dropped; any other value fails, naming the key.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from typing import Any, Iterable
 
 import yaml
 
-from pas.config.schema import Config, ConfigError, config_to_dict
+from pas.config.schema import RETIRED, SCHEMA_VERSION, Config, ConfigError, config_to_dict
 from pas.util import atomic_write_bytes
 
 
@@ -203,8 +207,42 @@ def parse_override(text: str) -> dict:
     return out
 
 
+def _same(value, inert) -> bool:
+    if isinstance(inert, bool) or isinstance(value, bool):
+        return value is inert
+    if isinstance(inert, (int, float)):
+        return isinstance(value, (int, float)) and value == inert
+    return value == inert
+
+
+def upgrade(data: dict) -> dict:
+    """`data` (a file's or an override's mapping) as the current schema reads it: without
+    ``schema_version`` and without the retired options, which must be at their inert value."""
+    if not isinstance(data, dict):
+        return data
+    data = dict(data)
+    version = data.pop("schema_version", 1)
+    if isinstance(version, bool) or not isinstance(version, int) or \
+            not 1 <= version <= SCHEMA_VERSION:
+        raise ConfigError(f"schema_version: this pas reads versions 1 to {SCHEMA_VERSION}, "
+                          f"got {version!r}")
+    for dotted, inert in RETIRED.items():
+        section, key = dotted.split(".")
+        node = data.get(section)
+        if not isinstance(node, dict) or key not in node:
+            continue
+        if not _same(node[key], inert):
+            raise ConfigError(f"{dotted}: retired in schema version 2 (an experiment never "
+                              f"adopted); only its inert value {yaml.safe_dump(inert).split()[0]}"
+                              f" is accepted, got {node[key]!r}: remove the key")
+        node = dict(node)
+        del node[key]
+        data[section] = node
+    return data
+
+
 def config_from_dict(data: dict, where: str = "", base: Config | None = None) -> Config:
-    cfg = merge_overrides(base or Config(), data, where)
+    cfg = merge_overrides(base or Config(), upgrade(data), where)
     _cross_checks(cfg)
     return cfg
 
@@ -218,12 +256,12 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
         path = Path(p)
         data = read_yaml(path)
         try:
-            cfg = merge_overrides(cfg, data, "")
+            cfg = merge_overrides(cfg, upgrade(data), "")
         except ConfigError as e:
             raise ConfigError(f"{path}: {e}") from None
     for text in overrides:
         try:
-            cfg = merge_overrides(cfg, parse_override(text), "")
+            cfg = merge_overrides(cfg, upgrade(parse_override(text)), "")
         except ConfigError as e:
             raise ConfigError(f"command line: {e}") from None
     _cross_checks(cfg)
@@ -239,5 +277,7 @@ def config_hash(cfg: Config) -> str:
 
 
 def save_config(cfg: Config, path: str | os.PathLike) -> None:
-    text = "# resolved configuration (pas)\n" + yaml.safe_dump(config_to_dict(cfg), sort_keys=False)
+    """The resolved config as YAML, ``schema_version`` first."""
+    data = {"schema_version": SCHEMA_VERSION, **config_to_dict(cfg)}
+    text = "# resolved configuration (pas)\n" + yaml.safe_dump(data, sort_keys=False)
     atomic_write_bytes(path, text.encode())

@@ -152,17 +152,12 @@ class ModelConfig:
     rnn_hidden: int = _f(128, "GRU hidden size", lo=1)
     actor_hidden: int = _f(128, "actor MLP width", lo=1)
     critic_hidden: tuple = _f((128, 32), "critic MLP widths")
-    init_log_std: float = _f(0.0, "initial state-independent log-std of the actions")
-    privileged_critic: bool = _f(False, "the critic also reads the frozen GT-VAE's mean latent "
-                                 "of the current ground-truth grid G_t, every human visible or "
-                                 "not (ours, not in the paper; VAE methods): an asymmetric "
-                                 "actor-critic for training only, the actor and what is "
-                                 "deployed read the observation alone")
 
 
 @dataclass
 class PPOConfig:
-    """Recurrent PPO (upstream values)."""
+    """Recurrent PPO (upstream values). Advantages are normalised over the rollout and a
+    timeout (a truncation) is bootstrapped from V(final observation) (SPEC section 4)."""
 
     num_envs: int = _f(12, "parallel envs", lo=1)
     num_steps: int = _f(30, "rollout length per env and update", lo=1)
@@ -177,9 +172,6 @@ class PPOConfig:
     learning_rate: float = _f(1e-5, "Adam learning rate", lo=0, lo_open=True)
     adam_eps: float = _f(1e-5, "Adam epsilon", lo=0, lo_open=True)
     max_grad_norm: float = _f(0.5, "gradient clip (global norm)", lo=0, lo_open=True)
-    norm_adv: bool = _f(True, "normalise advantages over the rollout")
-    target_kl: float = _f(0.0, "end an update's epochs early when a minibatch's approximate KL "
-                          "to the rollout policy exceeds 1.5 x this (0 = off, paper)", lo=0)
     total_steps: int = _f(15_000_000, "env steps to train for", lo=1)
     pas_coef: float = _f(1.0 / 180.0, "weight of the PaS loss ||z_G - z_O||^2 (element mean); "
                          "1/180 matches upstream's mean-then-divide-by-batch", lo=0)
@@ -189,11 +181,6 @@ class PPOConfig:
                              "and auxiliary losses train it; the other epochs reuse the latents "
                              "drawn while acting (encoder untouched, ~4x cheaper on CPU); "
                              "0 = every epoch (paper)", lo=0)
-    refresh_latents: bool = _f(False, "with encoder_epochs > 0: after the encoder's last epoch, "
-                               "refresh its BatchNorm statistics and recompute the stored "
-                               "latents (same noise) with the updated encoder, so the later "
-                               "epochs fit the GRU and heads to the features the next rollout "
-                               "acts on (ours)")
     norm_refresh_stride: int = _f(1, "the encoder's BatchNorm statistics are refreshed after "
                                   "each update from every k-th rollout step of every env "
                                   "(1 = the whole rollout)", lo=1)
@@ -206,41 +193,6 @@ class PPOConfig:
                                  "updates, then to 0 at the last (ours; 1 = one straight line "
                                  "to 0)", lo=0, lo_open=True, hi=1)
     anneal_knee_lr: float = _f(0.0, "learning rate at the knee of anneal_knee_frac", lo=0)
-    teacher: str = _f("none", "privileged teacher whose velocity command the policy's action "
-                      "mean is pulled towards (ours, not in the paper): the ORCA robot that sees "
-                      "every human, or only the detected ones; it labels the states the policy "
-                      "itself visits", choices=("none", "gt-orca", "obs-orca"))
-    teacher_coef: float = _f(0.0, "initial weight of the teacher loss: mean over frames of "
-                             "||action mean - teacher command||^2 [(m/s)^2]", lo=0)
-    teacher_decay_steps: int = _f(0, "the teacher weight falls linearly from teacher_coef to 0 "
-                                  "at this env step (0 = constant)", lo=0)
-    bootstrap_timeouts: bool = _f(True, "a timeout (the 200-step limit) is a truncation: its "
-                                  "return continues with V(final observation) (SPEC, ours); "
-                                  "false = upstream CrowdNav, where a timeout ends the episode "
-                                  "like a collision, with nothing after it")
-    time_penalty: float = _f(0.0, "subtracted from the reward of every training step (ours, not "
-                             "in the paper, whose reward makes a timeout cost nothing): a "
-                             "robot that stops and hovers pays it until the time limit; "
-                             "evaluation, validation and the logged episode returns use the "
-                             "paper's reward", lo=0)
-    log_std_schedule: str = _f("learned", "the action log-std: 'learned' (a parameter trained "
-                               "by PPO, the paper) or 'linear' (ours: not trained, moved "
-                               "linearly from model.init_log_std at the first update to "
-                               "ppo.final_log_std at the last)", choices=("learned", "linear"))
-    final_log_std: float = _f(-1.2, "log-std at the last update with log_std_schedule: linear "
-                              "(-1.2: 0.30 m/s)")
-    encoder_init: str = _f("", "PaS encoder weights to start from: a python -m "
-                           "pas.pretrain_encoder checkpoint (ours, not in the paper, whose encoder "
-                           "starts random); relative paths beside the run's config.yaml first, "
-                           "then from the cwd; '' = random")
-    freeze_encoder: bool = _f(False, "keep the grid encoder fixed (ours): no RL, PaS or KL "
-                              "gradient and no BatchNorm refresh reaches it, every PPO epoch "
-                              "reuses the latents acted on; needs ppo.encoder_init (or "
-                              "--init-from) so that it is not random")
-    norm_reward: bool = _f(False, "divide every training reward by the running std of the "
-                           "per-env discounted return (ours, not in the paper; reward scaling "
-                           "as in gymnasium's NormalizeReward): the critic learns returns of "
-                           "order 1; logged returns, validation and evaluation are unscaled")
 
 
 @dataclass
@@ -281,16 +233,33 @@ class TrainConfig:
     log_interval: int = _f(10, "updates between log lines", lo=1)
     val_interval: int = _f(400, "updates between validations and checkpoints", lo=1)
     checkpoint_interval: int = _f(100, "updates between resumable checkpoints", lo=1)
-    max_nonfinite: int = _f(10, "abort after this many optimiser steps in a row with a "
-                            "non-finite loss or gradient (each one is skipped)", lo=1)
     keep_top: int = _f(0, "also keep the weights of the k best validations (ties: the later) "
                        "in top/, the candidates that python -m pas.select re-validates on more "
                        "episodes; 0 = best.pt only", lo=0)
-    ema_decay: float = _f(0.0, "validate, keep and ship an exponential moving average of the "
-                          "weights, updated after every PPO update with this decay (ours; "
-                          "0 = off: the trained weights themselves, as the paper); training "
-                          "itself always acts with the trained weights", lo=0, hi=0.9999)
 
+
+# Options retired in schema version 2 (experiments never adopted), with the value at which each
+# did nothing. A file may still hold one at that value (every resolved config.yaml written
+# before version 2 does): the loader drops it. Any other value is refused with this message.
+RETIRED = {
+    "model.init_log_std": 0.0,
+    "model.privileged_critic": False,
+    "ppo.norm_adv": True,
+    "ppo.target_kl": 0.0,
+    "ppo.refresh_latents": False,
+    "ppo.teacher": "none",
+    "ppo.teacher_coef": 0.0,
+    "ppo.teacher_decay_steps": 0,
+    "ppo.bootstrap_timeouts": True,
+    "ppo.time_penalty": 0.0,
+    "ppo.log_std_schedule": "learned",
+    "ppo.final_log_std": -1.2,
+    "ppo.encoder_init": "",
+    "ppo.freeze_encoder": False,
+    "ppo.norm_reward": False,
+    "train.max_nonfinite": 10,
+    "train.ema_decay": 0.0,
+}
 
 @dataclass
 class Config:

@@ -45,67 +45,25 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from pas.config import Config, ConfigError, config_hash, load_config, save_config
+from pas.config import Config, config_hash, load_config, save_config
 from pas.cli import nonneg_int, positive_int
-from pas.util import atomic_write_bytes
+from pas.eval.episodes import EpisodeObserver, run_episodes
+from pas.sim.orca_policy import ORCA_METHODS, OrcaPolicy
+from pas.util import PasError, atomic_write_bytes
 
-__all__ = ["OrcaPolicy", "AgentPolicy", "make_policy", "run_evaluation", "main",
-           "config_path_for", "check_writable", "check_writable_dir"]
-
-ORCA_METHODS = ("gt-orca", "obs-orca")
+__all__ = ["OrcaPolicy", "make_policy", "run_evaluation", "main", "config_path_for",
+           "check_writable", "check_writable_dir"]
 
 
 # ---- policies -----------------------------------------------------------------------------------
-
-
-class OrcaPolicy:
-    """The model-based robot: ORCA against all humans (gt-orca) or the detected ones (obs-orca)."""
-
-    def __init__(self, method: str, cfg: Config):
-        if method not in ORCA_METHODS:
-            raise ValueError(f"method should be one of {ORCA_METHODS}, got {method!r}")
-        from pas.config import config_to_dict
-        self.ground_truth = method == "gt-orca"
-        self.params = config_to_dict(cfg.robot_orca)
-        self.has_decoder = False
-
-    def reset(self, num_envs: int) -> None:
-        pass
-
-    def act(self, env, obs: dict, episode_start: np.ndarray) -> np.ndarray:
-        return env.orca_actions(self.ground_truth, self.params)
-
-    def decode(self, obs: dict) -> np.ndarray | None:
-        return None
-
-
-class AgentPolicy:
-    """A learned policy (``pas.learn.agent.Agent``): recurrent state kept per env, deterministic acts."""
-
-    def __init__(self, agent):
-        self.agent = agent
-        self.hidden = None
-        self.has_decoder = None  # known after the first decode
-
-    def reset(self, num_envs: int) -> None:
-        self.hidden = self.agent.initial_state(num_envs)
-
-    def act(self, env, obs: dict, episode_start: np.ndarray) -> np.ndarray:
-        actions, self.hidden = self.agent.act(obs, self.hidden, episode_start, deterministic=True)
-        return np.ascontiguousarray(np.asarray(actions, np.float32))
-
-    def decode(self, obs: dict) -> np.ndarray | None:
-        if self.has_decoder is False:
-            return None
-        est = self.agent.decode(obs)
-        self.has_decoder = est is not None
-        return None if est is None else np.asarray(est, np.float32)
+# OrcaPolicy (pas.sim.orca_policy) and AgentPolicy (pas.learn.agent, imported when a checkpoint
+# is evaluated: torch is only needed for learned policies).
 
 
 def check_checkpoint(checkpoint: str) -> None:
-    """Fails now (SystemExit) unless ``--checkpoint`` names a run folder or a weights file."""
+    """Fails now (PasError) unless ``--checkpoint`` names a run folder or a weights file."""
     if not (Path(checkpoint).is_dir() or Path(checkpoint).is_file()):
-        raise SystemExit(f"error: --checkpoint {checkpoint}: not a run folder or weights file")
+        raise PasError(f"--checkpoint {checkpoint}: not a run folder or weights file")
 
 
 def load_checkpoint_agent(checkpoint: str, device: str):
@@ -113,12 +71,14 @@ def load_checkpoint_agent(checkpoint: str, device: str):
     try:
         from pas.learn.agent import load_agent
     except ImportError as e:
-        raise SystemExit(f"error: --checkpoint needs pas.learn.agent ({e})") from None
+        raise PasError(f"--checkpoint needs pas.learn.agent ({e})") from None
     return load_agent(checkpoint, device)
 
 
 def make_policy(method: str, cfg: Config, agent=None):
+    """The runner's policy: ``AgentPolicy(agent)`` for a learned one, else ``OrcaPolicy``."""
     if agent is not None:
+        from pas.learn.agent import AgentPolicy
         return AgentPolicy(agent)
     return OrcaPolicy(method, cfg)
 
@@ -131,6 +91,38 @@ def make_policy(method: str, cfg: Config, agent=None):
 EPISODE_COLUMNS = ("seed", "outcome", "steps", "time_s", "path_length_m", "discomfort_steps",
                    "swept_collision", "final_goal_dist_m", "final_speed_mps", "final_gap_m",
                    "min_gap_m")
+
+
+class _ImageSimilarity(EpisodeObserver):
+    """The IS of the raw observation grid (and of the decoded estimate, when the policy has
+    one) on every ``is_stride``-th step of each counted episode; ticks the progress bar."""
+
+    def __init__(self, policy, num_envs: int, thresholds: tuple, enabled: bool, stride: int,
+                 bar):
+        from pas.eval.metrics import ISAccumulator
+        self.policy, self.thresholds, self.enabled, self.stride = policy, thresholds, enabled, \
+            stride
+        self.bar = bar
+        self.obs, self.est = ISAccumulator(num_envs), ISAccumulator(num_envs)
+
+    def before_act(self, obs: dict, counted: np.ndarray, t_episode: np.ndarray) -> None:
+        from pas.eval.metrics import image_similarity
+        if not self.enabled:
+            return
+        scored = counted[t_episode[counted] % self.stride == 0]
+        if not scored.size:
+            return
+        o_t, g_t = obs["grid"][scored, -1], obs["gt"][scored, -1]
+        self.obs.add(scored, image_similarity(o_t, g_t, o_t, self.thresholds))
+        est = self.policy.decode(obs)
+        if est is not None:
+            self.est.add(scored, image_similarity(est[scored], g_t, o_t, self.thresholds))
+
+    def episode_end(self, env_index: int, counted: bool, record) -> None:
+        if counted and self.bar is not None:
+            self.bar.update(1)
+        self.obs.finish(env_index, counted)
+        self.est.finish(env_index, counted)
 
 
 def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: int | None = None,
@@ -147,96 +139,47 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
     """
     from pas import _core
     from pas.sim.envs import INFO_NAMES, CrowdVectorEnv
-    from pas.eval.metrics import ISAccumulator, image_similarity, summarize_episodes
+    from pas.eval.metrics import summarize_episodes
 
     episodes = cfg.eval.episodes if episodes is None else int(episodes)
     seed_base = cfg.eval.seed_base if seed_base is None else int(seed_base)
     n = min(cfg.eval.num_envs if num_envs is None else int(num_envs), episodes)
-    limit = seed_base + episodes
-    thresholds = tuple(cfg.eval.is_thresholds)
-
     env = CrowdVectorEnv(n, cfg.env, seed_base=seed_base, copy=False)
-    obs, _ = env.reset()
-    policy.reset(n)
-    seeds = seed_base + np.arange(n, dtype=np.int64)
-    episode_start = np.ones(n, bool)
-    t_episode = np.zeros(n, np.int64)  # steps into the current episode of each env
-    min_gap = np.full(n, np.inf)        # closest surface gap to a human so far, per env
-    acc_obs = ISAccumulator(n)
-    acc_est = ISAccumulator(n)
-    # seed -> (code, steps, path length, discomfort steps, swept, then where it ended: goal
-    # distance, speed, gap to the nearest human, closest gap of the episode)
-    records: dict[int, tuple] = {}
-    steps = 0
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=episodes, desc=f"eval {cfg.method}", unit="ep", file=sys.stderr,
                    dynamic_ncols=True)
+    observer = _ImageSimilarity(policy, n, tuple(cfg.eval.is_thresholds), compute_is, is_stride,
+                                bar)
     t0 = time.perf_counter()
     try:
-        while len(records) < episodes:
-            active = np.flatnonzero(seeds < limit)
-            scored = active[t_episode[active] % is_stride == 0] if compute_is else active[:0]
-            if scored.size:
-                o_t = obs["grid"][scored, -1]
-                g_t = obs["gt"][scored, -1]
-                acc_obs.add(scored, image_similarity(o_t, g_t, o_t, thresholds))
-                est = policy.decode(obs)
-                if est is not None:
-                    acc_est.add(scored, image_similarity(est[scored], g_t, o_t, thresholds))
-            actions = policy.act(env, obs, episode_start)
-            obs, _, term, trunc, info = env.step(actions)
-            steps += n  # every env stepped, counted or not
-            done = term | trunc
-            np.minimum(min_gap, info["min_dist"], out=min_gap)
-            t_episode += 1
-            t_episode[done] = 0
-            if done.any():
-                ep = info["episode"]
-                for i in np.flatnonzero(done):
-                    s = int(seeds[i])
-                    if int(ep["seed"][i]) != s:
-                        raise RuntimeError(f"env {i} played seed {int(ep['seed'][i])}, "
-                                           f"expected {s}")
-                    keep = s < limit
-                    if keep:
-                        final = info["final_obs"]["state"][i]
-                        records[s] = (int(info["code"][i]), int(ep["l"][i]),
-                                      float(ep["path_length"][i]), int(ep["discomfort_steps"][i]),
-                                      bool(ep["swept_collision"][i]),
-                                      float(np.hypot(final[0], final[1])),
-                                      float(np.hypot(final[2], final[3])),
-                                      float(info["min_dist"][i]), float(min_gap[i]))
-                        if bar is not None:
-                            bar.update(1)
-                    acc_obs.finish(i, keep)
-                    acc_est.finish(i, keep)
-                    seeds[i] += n
-                    min_gap[i] = np.inf
-            episode_start = done
+        played, steps = run_episodes(env, policy, episodes, seed_base, observer)
     finally:
         if bar is not None:
             bar.close()
         env.close()
     wall = time.perf_counter() - t0
+    records = {r.seed: r for r in played}
 
     order = sorted(records)
-    code, length, path, disc, swept = (np.asarray(v)
-                                       for v in list(zip(*(records[s] for s in order)))[:5])
+    ordered = [records[s] for s in order]
+    code, length, path, disc, swept = (np.asarray([getattr(r, k) for r in ordered]) for k in (
+        "code", "steps", "path_length", "discomfort_steps", "swept_collision"))
     out = summarize_episodes(code, length, path, disc, swept, cfg.env.scenario.time_step,
                              _core.INFO_SUCCESS, _core.INFO_COLLISION, _core.INFO_TIMEOUT)
     if compute_is:
-        out.update(acc_obs.summary("is_obs_"))
-        if acc_est.steps:
-            out.update(acc_est.summary("is_est_"))
+        out.update(observer.obs.summary("is_obs_"))
+        if observer.est.steps:
+            out.update(observer.est.summary("is_est_"))
         out["is_stride"] = is_stride
     if per_episode is not None:
         dt = cfg.env.scenario.time_step
-        for s in order:
-            c, l, pl, dsc, sw, *end = records[s]
+        for r in ordered:
+            end = (r.final_goal_dist, r.final_speed, r.final_gap, r.min_gap)
             per_episode.append(dict(zip(EPISODE_COLUMNS, (
-                s, INFO_NAMES.get(c, str(c)), l, round(l * dt, 4), round(pl, 4), dsc, int(sw),
+                r.seed, INFO_NAMES.get(r.code, str(r.code)), r.steps, round(r.steps * dt, 4),
+                round(r.path_length, 4), r.discomfort_steps, int(r.swept_collision),
                 *(round(v, 4) for v in end)))))
     out["collision_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_COLLISION]
     out["timeout_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_TIMEOUT]
@@ -257,38 +200,38 @@ def config_path_for(out: Path) -> Path:
 
 
 def check_writable(path: Path, what: str = "--out") -> None:
-    """Fails now (SystemExit) unless file ``path`` can be created or replaced later.
+    """Fails now (PasError) unless file ``path`` can be created or replaced later.
 
     Creates nothing: a missing parent folder is fine when its nearest existing ancestor is a
     writable folder (the folders are made when the results are written).
     """
     if path.is_dir():
-        raise SystemExit(f"error: {what} {path}: is a folder, expected a file name")
+        raise PasError(f"{what} {path}: is a folder, expected a file name")
     check_writable_dir(path.parent, what)
 
 
 def check_writable_dir(folder: Path, what: str = "--out") -> None:
-    """Fails now (SystemExit) unless files can be written into ``folder`` (made later if needed)."""
+    """Fails now (PasError) unless files can be written into ``folder`` (made later if needed)."""
     folder = Path(folder)
     if folder.exists():
         if not folder.is_dir():
-            raise SystemExit(f"error: {what} {folder}: cannot write there: not a folder")
+            raise PasError(f"{what} {folder}: cannot write there: not a folder")
         try:  # the real test (permissions, read-only file systems, quotas)
             fd, probe = tempfile.mkstemp(dir=folder, prefix=".probe.")
             os.close(fd)
             os.unlink(probe)
         except OSError as e:
-            raise SystemExit(f"error: {what} {folder}: cannot write there: "
+            raise PasError(f"{what} {folder}: cannot write there: "
                              f"{e.strerror or e}") from None
         return
     ancestor = folder.parent
     while not ancestor.exists() and ancestor != ancestor.parent:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
-        raise SystemExit(f"error: {what} {folder}: cannot write there: {ancestor} is not a "
+        raise PasError(f"{what} {folder}: cannot write there: {ancestor} is not a "
                          f"folder")
     if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise SystemExit(f"error: {what} {folder}: cannot write there: {ancestor} is not "
+        raise PasError(f"{what} {folder}: cannot write there: {ancestor} is not "
                          f"writable")
 
 
@@ -349,6 +292,13 @@ def _ordered(result: dict) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except PasError as e:  # a bad argument or config: one line, as before any work
+        raise SystemExit(f"error: {e}") from None
+
+
+def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
     if (args.method is None) == (args.checkpoint is None):
@@ -360,7 +310,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if episodes_csv is not None:
         check_writable(episodes_csv, "--episodes-csv")
     if cfg_out.is_dir():
-        raise SystemExit(f"error: --out {out}: {cfg_out} is a folder")
+        raise PasError(f"--out {out}: {cfg_out} is a folder")
 
     overrides = list(args.overrides)
     for flag, key in ((args.episodes, "eval.episodes"), (args.seed_base, "eval.seed_base"),
@@ -380,8 +330,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             cfg = load_config(args.config, overrides, base=agent.config)
         else:
             cfg = load_config(args.config, overrides + [f"method={args.method}"])
-    except (ConfigError, FileNotFoundError) as e:
-        raise SystemExit(f"error: {e}") from None
+    except FileNotFoundError as e:
+        raise PasError(str(e)) from None
 
     method = cfg.method
     policy = make_policy(method, cfg, agent)

@@ -23,11 +23,13 @@ import numpy as np
 import torch
 
 from pas.config import Config, ConfigError, load_config
+from pas.eval.episodes import run_episodes, success_summary
 from pas.learn.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
 from pas.learn.ppo.storage import grid_to_float
 
-__all__ = ["Agent", "build_agent", "load_agent", "resolve_device", "load_gt_vae_weights",
-           "resolve_path", "run_folder_of", "WEIGHT_FILES"]
+__all__ = ["Agent", "AgentPolicy", "validation_scores", "largest_divisor", "build_agent",
+           "load_agent", "resolve_device", "load_gt_vae_weights", "resolve_path",
+           "run_folder_of", "WEIGHT_FILES"]
 
 WEIGHT_FILES = ("best.pt", "latest.pt")  # load_agent takes the first that exists
 
@@ -117,6 +119,43 @@ class Agent:
         """The deterministic on-robot computation (see ``OnRobotPolicy``), scriptable."""
         self.model.eval()
         return OnRobotPolicy(self.model).eval()
+
+
+class AgentPolicy:
+    """An ``Agent`` as a policy of the episode runner (``pas.eval.episodes``): the recurrent
+    state kept per env, deterministic actions (latent and action means)."""
+
+    def __init__(self, agent: Agent):
+        self.agent = agent
+        self.hidden = None
+        self.has_decoder = None  # known after the first decode
+
+    def reset(self, num_envs: int) -> None:
+        self.hidden = self.agent.initial_state(num_envs)
+
+    def act(self, env, obs: dict, episode_start: np.ndarray) -> np.ndarray:
+        actions, self.hidden = self.agent.act(obs, self.hidden, episode_start, deterministic=True)
+        return np.ascontiguousarray(np.asarray(actions, np.float32))
+
+    def decode(self, obs: dict) -> np.ndarray | None:
+        if self.has_decoder is False:
+            return None
+        est = self.agent.decode(obs)
+        self.has_decoder = est is not None
+        return None if est is None else np.asarray(est, np.float32)
+
+
+def validation_scores(agent: Agent, env, episodes: int, seed_base: int) -> dict:
+    """Deterministic episodes on the seeds ``seed_base .. seed_base + episodes - 1`` (training's
+    validation, ``pas.select``): success / collision / timeout rates and the mean return."""
+    records, _ = run_episodes(env, AgentPolicy(agent), episodes, seed_base)
+    return success_summary(records)
+
+
+def largest_divisor(episodes: int, limit: int) -> int:
+    """The largest divisor of `episodes` not above `limit`: the number of envs that plays each
+    seed once with every env busy to the end."""
+    return max(d for d in range(1, min(episodes, limit) + 1) if episodes % d == 0)
 
 
 def build_agent(cfg: Config, device: str = "cpu", load_gt_vae: bool = True,

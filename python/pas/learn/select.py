@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import pickle
 import shlex
 import sys
 import time
@@ -33,12 +32,12 @@ from pathlib import Path
 
 import torch
 
-from pas.learn.agent import Agent, resolve_device
-from pas.config import ConfigError, load_config
-from pas.util import atomic_write_bytes
-from pas.sim.envs import CrowdVectorEnv
+from pas.config import load_config
+from pas.learn.agent import Agent, largest_divisor, resolve_device, validation_scores
+from pas.learn.checkpoints import load_checkpoint, save_checkpoint
 from pas.learn.models import build_model
-from pas.learn.train import run_episodes, save_checkpoint, val_num_envs
+from pas.sim.envs import CrowdVectorEnv
+from pas.util import PasError, atomic_write_bytes
 
 __all__ = ["candidates", "select", "main"]
 
@@ -56,29 +55,22 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def _load(path: Path) -> dict:
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except (OSError, RuntimeError, pickle.UnpicklingError, EOFError) as e:
-        raise SystemExit(f"pas.select: {path}: cannot read: {e}") from None
-    if not isinstance(ckpt, dict) or "model" not in ckpt or "global_step" not in ckpt:
-        raise SystemExit(f"pas.select: {path}: not a pas.train checkpoint")
+    ckpt = load_checkpoint(path)
+    if "global_step" not in ckpt:
+        raise PasError(f"{path}: not a pas.train checkpoint")
     return ckpt
 
 
 def candidates(run: Path) -> list[tuple[Path, dict]]:
-    """One checkpoint per training step and kind of weights, in step order; best.pt wins a
-    duplicate (it holds the validation numbers), then best_val.pt, top/ and latest.pt.
-
-    With ``train.ema_decay`` the validated files hold the averaged weights (marked
-    ``ema_decay``) and latest.pt the trained ones, so both are offered at the last step."""
+    """One checkpoint per training step, in step order; best.pt wins a duplicate (it holds the
+    validation numbers), then best_val.pt, top/ and latest.pt."""
     files = [run / "best.pt", run / "best_val.pt", *sorted((run / "top").glob("step_*.pt")),
              run / "latest.pt"]
-    seen: dict[tuple[int, bool], tuple[Path, dict]] = {}
+    seen: dict[int, tuple[Path, dict]] = {}
     for f in files:
         if f.is_file():
             ckpt = _load(f)
-            averaged = bool(ckpt.get("ema_decay"))
-            seen.setdefault((int(ckpt["global_step"]), averaged), (f, ckpt))
+            seen.setdefault(int(ckpt["global_step"]), (f, ckpt))
     return [seen[k] for k in sorted(seen)]
 
 
@@ -87,31 +79,28 @@ def select(run: Path, episodes: int, seed_base: int, device: str = "cpu",
     """Scores every candidate of `run` on `episodes` seeds from `seed_base`, writes
     ``selection.json`` and (unless `dry_run`) installs the winner as ``best.pt``."""
     if not (run / "config.yaml").is_file():
-        raise SystemExit(f"pas.select: {run}: no config.yaml (not a pas.train run folder)")
-    try:
-        cfg = load_config([run / "config.yaml"])
-    except ConfigError as e:
-        raise SystemExit(f"pas.select: {e}") from None
+        raise PasError(f"{run}: no config.yaml (not a pas.train run folder)")
+    cfg = load_config([run / "config.yaml"])
     if episodes < 1 or seed_base < 0:
-        raise SystemExit("pas.select: --episodes must be >= 1 and --seed-base >= 0")
+        raise PasError("--episodes must be >= 1 and --seed-base >= 0")
     test = range(cfg.eval.seed_base, cfg.eval.seed_base + cfg.eval.episodes)
     if seed_base < test.stop and test.start < seed_base + episodes:
-        raise SystemExit(f"pas.select: seeds {seed_base}..{seed_base + episodes - 1} overlap the "
-                         f"test seeds {test.start}..{test.stop - 1}: choose others")
+        raise PasError(f"seeds {seed_base}..{seed_base + episodes - 1} overlap the test seeds "
+                       f"{test.start}..{test.stop - 1}: choose others")
     found = candidates(run)
     if not found:
-        raise SystemExit(f"pas.select: {run}: no checkpoint (best.pt, latest.pt or top/)")
+        raise PasError(f"{run}: no checkpoint (best.pt, latest.pt or top/)")
     model = build_model(cfg)
     agent = Agent(cfg, model, resolve_device(device))  # moves the model, acts in eval mode
-    env = CrowdVectorEnv(val_num_envs(episodes, cfg.eval.num_envs), cfg.env, seed_base=seed_base,
-                         copy=True)
+    env = CrowdVectorEnv(largest_divisor(episodes, cfg.eval.num_envs), cfg.env,
+                         seed_base=seed_base, copy=True)
 
     from tqdm import tqdm
 
     rows = []
     for path, ckpt in tqdm(found, desc="pas.select", unit="checkpoint", disable=not progress):
         model.load_state_dict(ckpt["model"])
-        score = run_episodes(agent, env, episodes, seed_base)
+        score = validation_scores(agent, env, episodes, seed_base)
         val = ckpt.get("val") or {}
         rows.append({"file": str(path.relative_to(run)), "global_step": int(ckpt["global_step"]),
                      "update": int(ckpt.get("update", -1)),

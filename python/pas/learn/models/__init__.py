@@ -36,9 +36,6 @@ def check_method(cfg: Config) -> None:
     if cfg.model.sequence and cfg.model.grid_input == "gt" and cfg.env.gt_frames < 2:
         raise ConfigError(f"method '{cfg.method}' stacks ground-truth grids: set env.gt_frames "
                           f"(e.g. 4), got {cfg.env.gt_frames}")
-    if cfg.model.privileged_critic and cfg.model.encoder != "vae":
-        raise ConfigError(f"model.privileged_critic needs a method with the frozen GT-VAE "
-                          f"(pas-vae, seq-gt-vae); '{cfg.method}' has none")
     if cfg.model.sequence and cfg.model.grid_input == "obs" and cfg.env.obs_frames < 2:
         raise ConfigError(f"method '{cfg.method}' stacks observation grids: env.obs_frames must "
                           f"be > 1, got {cfg.env.obs_frames}")
@@ -69,5 +66,4 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
     return RecurrentActorCritic(encoder, state_dim(cfg), state_embed=m.state_embed,
                                 rnn_input=m.rnn_input, rnn_hidden=m.rnn_hidden,
                                 actor_hidden=m.actor_hidden, critic_hidden=m.critic_hidden,
-                                init_log_std=m.init_log_std, gt_vae=gt_vae,
-                                privileged_dim=m.latent_dim if m.privileged_critic else 0)
+                                gt_vae=gt_vae)

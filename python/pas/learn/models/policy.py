@@ -5,8 +5,6 @@
     grid -> encoder -> z (N, 128) -------------+      -> Linear 128 -> 128 (no activation) = f
     actor   f -> Linear 128, Tanh, Linear 128, Tanh -> Linear 2 = action mean (gain 1)
     critic  f -> Linear 128, Tanh, Linear 32, Tanh -> Linear 1
-            (model.privileged_critic, ours: [f, z_G] -> Linear 128 ..., z_G the frozen GT-VAE's
-            mean latent of the ground truth G_t; training only, the actor never reads it)
     actions ~ N(mean, exp(log_std)^2), log_std a state-independent parameter (init 0), no squashing
 
 154,325 parameters outside the encoder with the upstream sizes. Orthogonal init (gain sqrt 2, zero
@@ -57,7 +55,7 @@ class RecurrentActorCritic(nn.Module):
     def __init__(self, encoder: nn.Module, state_dim: int, *, state_embed: int = 16,
                  rnn_input: int = 64, rnn_hidden: int = 128, actor_hidden: int = 128,
                  critic_hidden=(128, 32), init_log_std: float = 0.0,
-                 gt_vae: Optional[GTVAE] = None, privileged_dim: int = 0):
+                 gt_vae: Optional[GTVAE] = None):
         super().__init__()
         self.encoder = encoder
         self.is_gaussian = bool(encoder.is_gaussian)
@@ -75,9 +73,7 @@ class RecurrentActorCritic(nn.Module):
                 nn.init.zeros_(p)
         self.rnn_out = init_orthogonal(nn.Linear(rnn_hidden, rnn_hidden))
         self.actor = _mlp([rnn_hidden, actor_hidden, actor_hidden])
-        # privileged_dim > 0: the critic also reads a vector the actor never sees (training only)
-        self.privileged_dim = int(privileged_dim)
-        self.critic = _mlp([rnn_hidden + self.privileged_dim, *critic_hidden])
+        self.critic = _mlp([rnn_hidden, *critic_hidden])
         self.critic_linear = init_orthogonal(nn.Linear(critic_hidden[-1], 1))
         self.action_mean = init_orthogonal(nn.Linear(actor_hidden, ACTION_DIM), gain=1.0)
         self.log_std = nn.Parameter(torch.full((ACTION_DIM,), float(init_log_std)))
@@ -158,21 +154,13 @@ class RecurrentActorCritic(nn.Module):
             outs.append(out)
         return self.rnn_out(torch.cat(outs))
 
-    def critic_value(self, f: torch.Tensor, privileged: Optional[torch.Tensor] = None):
-        """V from f (B, H) and, for a privileged critic, its extra input (B, privileged_dim).
-
-        A privileged critic given none (evaluation, deployment: no ground truth) reads zeros;
-        its value is then meaningless, and nothing outside training uses it.
-        """
-        if self.privileged_dim:
-            if privileged is None:
-                privileged = f.new_zeros(f.shape[0], self.privileged_dim)
-            f = torch.cat([f, privileged], dim=1)
+    def critic_value(self, f: torch.Tensor) -> torch.Tensor:
+        """V from f (B, H)."""
         return self.critic_linear(self.critic(f)).squeeze(-1)
 
-    def heads(self, f: torch.Tensor, privileged: Optional[torch.Tensor] = None):
+    def heads(self, f: torch.Tensor):
         """f (B, H) -> (action mean (B, 2), value (B,))."""
-        return self.action_mean(self.actor(f)), self.critic_value(f, privileged)
+        return self.action_mean(self.actor(f)), self.critic_value(f)
 
     def distribution(self, mean: torch.Tensor) -> torch.distributions.Normal:
         return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
@@ -180,12 +168,11 @@ class RecurrentActorCritic(nn.Module):
     # ---- acting and the PPO pass ----------------------------------------------------------------
 
     def step(self, grid: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
-             episode_start: torch.Tensor, deterministic: bool = False,
-             privileged: Optional[torch.Tensor] = None) -> dict:
+             episode_start: torch.Tensor, deterministic: bool = False) -> dict:
         """One acting step for a batch of envs. Returns action, logprob, value, hidden, noise."""
         z, mu, logvar, noise = self.latent(grid, deterministic=deterministic)
         f, h = self.core(z, state, hidden, episode_start)
-        mean, value = self.heads(f, privileged)
+        mean, value = self.heads(f)
         if deterministic:
             action = mean
         else:
@@ -194,18 +181,16 @@ class RecurrentActorCritic(nn.Module):
         return {"action": action, "logprob": logprob, "value": value, "hidden": h,
                 "noise": noise, "mu": mu, "z": z}
 
-    def value(self, grid, state, hidden, episode_start, noise=None,
-              privileged=None) -> torch.Tensor:
+    def value(self, grid, state, hidden, episode_start, noise=None) -> torch.Tensor:
         """V for one batch of observations (truncation bootstrap)."""
         z, _, _, _ = self.latent(grid, noise=noise)
         f, _ = self.core(z, state, hidden, episode_start)
-        return self.critic_value(f, privileged)
+        return self.critic_value(f)
 
     def evaluate(self, grid: torch.Tensor, state: torch.Tensor, hidden0: torch.Tensor,
                  episode_start: torch.Tensor, actions: torch.Tensor,
                  noise: Optional[torch.Tensor] = None,
-                 latents: Optional[torch.Tensor] = None,
-                 privileged: Optional[torch.Tensor] = None) -> dict:
+                 latents: Optional[torch.Tensor] = None) -> dict:
         """Re-runs whole sequences for the PPO loss.
 
         grid (T, B, C, H, W), state (T, B, S), hidden0 (B, H) the hidden state before step 0,
@@ -213,7 +198,6 @@ class RecurrentActorCritic(nn.Module):
         actions (T, B, 2), noise (T, B, L) the latent noise drawn while acting (VAE encoders).
         latents (T, B, L): the latents used while acting; given, the encoder is skipped (no RL
         gradient reaches it) and z, mu, logvar come back as None.
-        privileged (T, B, privileged_dim): the privileged critic's extra input.
         Returns logprob, entropy, value (T, B), the action mean (T, B, 2) and z, mu, logvar
         (T*B, L) for the auxiliary losses.
         """
@@ -226,8 +210,7 @@ class RecurrentActorCritic(nn.Module):
             z = mu = logvar = None
             zs = latents
         feats = self.sequence_features(zs, state, hidden0, episode_start)
-        mean, value = self.heads(feats.reshape(T * B, -1),
-                                 None if privileged is None else privileged.reshape(T * B, -1))
+        mean, value = self.heads(feats.reshape(T * B, -1))
         dist = self.distribution(mean)
         logprob = dist.log_prob(actions.reshape(T * B, -1)).sum(-1)
         entropy = dist.entropy().sum(-1)

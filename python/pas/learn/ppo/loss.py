@@ -7,7 +7,7 @@ import torch
 from pas.learn.models.vae import gaussian_kl
 
 __all__ = ["normalize_advantages", "policy_loss", "value_loss", "pas_matching_loss", "kl_loss",
-           "estimation_loss", "teacher_loss", "teacher_weight", "annealed_lr"]
+           "estimation_loss", "annealed_lr"]
 
 
 def normalize_advantages(adv: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
@@ -64,21 +64,6 @@ def estimation_loss(decoded: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     PaS encoder (upstream computed it under no_grad, so it had none).
     """
     return (decoded - gt).pow(2).sum() / gt.shape[0]
-
-
-def teacher_loss(action_mean: torch.Tensor, teacher_actions: torch.Tensor) -> torch.Tensor:
-    """Mean over frames of ||mu(a | s) - a_teacher||^2, summed over the action dimensions.
-
-    Only the action *mean* is pulled; the log-std and the critic are left to PPO. The teacher's
-    commands are labels (no gradient)."""
-    return (action_mean - teacher_actions.detach()).pow(2).sum(-1).mean()
-
-
-def teacher_weight(coef: float, decay_steps: int, global_step: int) -> float:
-    """coef, falling linearly to 0 at ``decay_steps`` env steps (constant when decay_steps is 0)."""
-    if decay_steps <= 0:
-        return float(coef)
-    return float(coef) * max(0.0, 1.0 - global_step / decay_steps)
 
 
 def annealed_lr(lr: float, update: int, num_updates: int, knee_frac: float = 1.0,

@@ -34,8 +34,7 @@ class RolloutStorage:
 
     def __init__(self, num_steps: int, num_envs: int, grid_shape, state_dim: int,
                  rnn_hidden: int, latent_dim: int = 0, gaussian: bool = False, gt_shape=None,
-                 grid_dtype: torch.dtype = torch.uint8, device: str | torch.device = "cpu",
-                 teacher: bool = False):
+                 grid_dtype: torch.dtype = torch.uint8, device: str | torch.device = "cpu"):
         T, N = num_steps, num_envs
         z = dict(device=device)
         self.num_steps, self.num_envs = T, N
@@ -54,10 +53,9 @@ class RolloutStorage:
         self.latents = torch.zeros((T, N, latent_dim), **z) if latent_dim else None  # z acted on
         self.noise = torch.zeros((T, N, latent_dim), **z) if gaussian else None
         self.gt_latent = torch.zeros((T, N, latent_dim), **z) if gaussian else None
-        # the teacher's velocity command in the state acted on (ppo.teacher), else None
-        self.teacher_actions = torch.zeros((T, N, 2), **z) if teacher else None
         self.advantages = torch.zeros((T, N), **z)
         self.returns = torch.zeros((T, N), **z)
+        self.last_value = torch.zeros(N, **z)  # V of the observation after the last step
 
     def minibatches(self, num_minibatches: int, generator: Optional[torch.Generator] = None,
                     skip: tuple = ()) -> Iterator[dict]:
@@ -71,8 +69,7 @@ class RolloutStorage:
         for idx in perm.view(num_minibatches, -1):
             mb = {"hidden0": self.hidden[0, idx], "env_idx": idx}
             for name in ("grid", "gt", "state", "episode_start", "actions", "logprobs", "values",
-                         "advantages", "returns", "noise", "gt_latent", "latents",
-                         "teacher_actions"):
+                         "advantages", "returns", "noise", "gt_latent", "latents"):
                 t = getattr(self, name)
                 mb[name] = None if t is None or name in skip else t[:, idx]
             yield mb

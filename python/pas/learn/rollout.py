@@ -1,0 +1,221 @@
+"""Rollout collection: the training envs, their episodes in flight, and the rollout storage fill.
+
+``RolloutCollector`` owns the ``CrowdVectorEnv`` of training, the current observation, the GRU
+state and episode-start flags of every env and the statistics of finished episodes. Its
+``collect(model, storage)`` acts ``num_steps`` times with sampled latents and actions and fills
+the storage: observations, actions, log-probabilities, values, rewards, done and truncation
+flags, V(final observation) of every timeout (bootstrapped: a timeout is not terminal), and the
+value of the observation after the last step. It reads the model and writes the storage only,
+never the optimiser, so it can run beside an update of another storage.
+
+Resume is exact: ``state_dict()`` holds, per env, the seed of its episode in flight and the
+actions taken in it so far, with the hidden state, the episode-start flags and the finished
+episodes' statistics. ``load_state_dict`` resets each env to that seed and replays the actions
+(the core is deterministic), so the envs stand where they stood when the checkpoint was taken.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+import torch
+
+from pas.config import Config
+from pas.learn.ppo.storage import RolloutStorage, grid_to_float
+from pas.learn.models import input_channels
+from pas.sim.envs import CrowdVectorEnv
+
+__all__ = ["RolloutCollector", "RECENT_EPISODES"]
+
+RECENT_EPISODES = 100  # finished episodes the logged training rates and returns are over
+
+
+class RolloutCollector:
+    """The training envs and everything about their episodes that outlives one rollout."""
+
+    def __init__(self, cfg: Config, device: torch.device, timer=None):
+        ppo = cfg.ppo
+        self.num_envs, self.num_steps = ppo.num_envs, ppo.num_steps
+        self.device = device
+        self.input_key = "gt" if cfg.model.grid_input == "gt" else "grid"
+        self.in_channels = input_channels(cfg)
+        self.gaussian = cfg.model.encoder == "vae"
+        self.seed_base = cfg.train.train_seed_base
+        self.timer = timer
+        self.envs = CrowdVectorEnv(self.num_envs, cfg.env, seed_base=self.seed_base, copy=False)
+        self.obs, _ = self.envs.reset(seed=self.seed_base)
+        self.hidden = torch.zeros(self.num_envs, cfg.model.rnn_hidden, device=device)
+        self.episode_start = torch.ones(self.num_envs, device=device)
+        self.recent = collections.deque(maxlen=RECENT_EPISODES)  # (code, return, length)
+        # the episodes in flight: their seeds and the actions taken in them so far
+        self.episode_seed = self.seed_base + np.arange(self.num_envs, dtype=np.int64)
+        self.episode_len = np.zeros(self.num_envs, np.int64)
+        self.episode_actions = np.zeros((cfg.env.scenario.max_steps, self.num_envs, 2),
+                                        np.float32)
+
+    def _phase(self, name: str):
+        return self.timer(name) if self.timer is not None else _Nothing()
+
+    def grids(self, obs: dict | None = None) -> torch.Tensor:
+        """The encoder input of `obs` (default: the current observation) as uint8 codes."""
+        obs = self.obs if obs is None else obs
+        return torch.as_tensor(obs[self.input_key][:, -self.in_channels:], device=self.device)
+
+    @torch.no_grad()
+    def collect(self, model, storage: RolloutStorage) -> dict:
+        """Acts ``num_steps`` times with `model` (sampling) and fills `storage`, including
+        ``storage.last_value``. Returns the summed reward of the rollout."""
+        model.eval()
+        reward_sum = 0.0
+        for t in range(self.num_steps):
+            with self._phase("inference"):
+                actions = self._act(model, storage, t)
+            with self._phase("simulation"):
+                obs, reward, term, trunc, info = self.envs.step(actions)
+            with self._phase("inference"):
+                reward_sum += float(np.sum(reward))
+                self._record(model, storage, t, obs, reward, term, trunc, info, actions)
+        with self._phase("update"):
+            storage.last_value.copy_(model.value(
+                grid_to_float(self.grids()), torch.as_tensor(self.obs["state"],
+                                                             device=self.device),
+                self.hidden, self.episode_start, noise=self._zero_noise(model, self.num_envs)))
+        return {"reward_sum": reward_sum}
+
+    def _zero_noise(self, model, rows: int):
+        """The latent mean (zero noise) for the VAE methods, None for the others."""
+        if not self.gaussian:
+            return None
+        return torch.zeros(rows, model.latent_dim, device=self.device)
+
+    def _act(self, model, storage: RolloutStorage, t: int) -> np.ndarray:
+        grid_codes = self.grids()
+        storage.grid[t].copy_(grid_codes)
+        state = torch.as_tensor(self.obs["state"], device=self.device)
+        storage.state[t].copy_(state)
+        if self.gaussian:
+            storage.gt[t].copy_(torch.as_tensor(self.obs["gt"][:, -1:], device=self.device))
+        storage.hidden[t].copy_(self.hidden)
+        storage.episode_start[t].copy_(self.episode_start)
+        step = model.step(grid_to_float(grid_codes), state, self.hidden, self.episode_start)
+        self.hidden = step["hidden"]
+        storage.actions[t].copy_(step["action"])
+        storage.logprobs[t].copy_(step["logprob"])
+        storage.values[t].copy_(step["value"])
+        storage.latents[t].copy_(step["z"])
+        if self.gaussian:
+            storage.noise[t].copy_(step["noise"])
+        return step["action"].cpu().numpy()
+
+    def _record(self, model, storage: RolloutStorage, t: int, obs, reward, term, trunc, info,
+                actions: np.ndarray) -> None:
+        """The step's outcome into the storage and the episode bookkeeping."""
+        self.obs = obs
+        done = term | trunc
+        storage.rewards[t].copy_(torch.as_tensor(reward, dtype=torch.float32,
+                                                 device=self.device))
+        storage.dones[t].copy_(torch.as_tensor(done, device=self.device))
+        storage.truncated[t].copy_(torch.as_tensor(trunc, device=self.device))
+        if trunc.any():
+            # A timeout is not terminal: bootstrap from V(final observation), evaluated with the
+            # hidden state that observation would have met (latent mean).
+            idx = np.flatnonzero(trunc)
+            final = info["final_obs"]
+            fg = grid_to_float(torch.as_tensor(final[self.input_key][idx, -self.in_channels:],
+                                               device=self.device))
+            fs = torch.as_tensor(final["state"][idx], device=self.device)
+            v = model.value(fg, fs, self.hidden[idx], torch.zeros(len(idx), device=self.device),
+                            noise=self._zero_noise(model, len(idx)))
+            storage.final_values[t].zero_()
+            storage.final_values[t, torch.as_tensor(idx, device=self.device)] = v
+        self.episode_start = torch.as_tensor(done, dtype=torch.float32, device=self.device)
+        envs = np.arange(self.num_envs)
+        self.episode_actions[self.episode_len, envs] = actions
+        self.episode_len += 1
+        for i in np.flatnonzero(done):
+            if int(info["episode"]["seed"][i]) != self.episode_seed[i]:
+                raise RuntimeError(f"training env {i} played seed {info['episode']['seed'][i]}, "
+                                   f"expected {self.episode_seed[i]}")
+            self.recent.append((int(info["code"][i]), float(info["episode"]["r"][i]),
+                                int(info["episode"]["l"][i])))
+            self.episode_seed[i] += self.num_envs
+            self.episode_len[i] = 0
+
+    def episode_stats(self) -> dict:
+        """Rates, mean return and length over the last ``RECENT_EPISODES`` finished episodes
+        ('' before the first)."""
+        from pas import _core
+        if not self.recent:
+            return dict.fromkeys(("success_rate", "collision_rate", "timeout_rate",
+                                  "episode_return", "episode_length"), "")
+        codes = np.array([c for c, _, _ in self.recent])
+        return {"success_rate": float((codes == _core.INFO_SUCCESS).mean()),
+                "collision_rate": float((codes == _core.INFO_COLLISION).mean()),
+                "timeout_rate": float((codes == _core.INFO_TIMEOUT).mean()),
+                "episode_return": float(np.mean([r for _, r, _ in self.recent])),
+                "episode_length": float(np.mean([n for _, _, n in self.recent]))}
+
+    # ---- exact resume ---------------------------------------------------------------------------
+
+    def restart(self, seed_base: int) -> None:
+        """Every env on a new episode, seeds from `seed_base` (a checkpoint without the
+        episodes in flight)."""
+        self.obs, _ = self.envs.reset(seed=seed_base)
+        self.episode_seed = seed_base + np.arange(self.num_envs, dtype=np.int64)
+        self.episode_len[:] = 0
+        self.hidden.zero_()
+        self.episode_start.fill_(1.0)
+
+    def state_dict(self) -> dict:
+        return {"episode_seed": torch.from_numpy(self.episode_seed.copy()),
+                "episode_len": torch.from_numpy(self.episode_len.copy()),
+                "episode_actions": torch.from_numpy(self.episode_actions.copy()),
+                "hidden": self.hidden.cpu().clone(),
+                "episode_start": self.episode_start.cpu().clone(),
+                "recent": [list(e) for e in self.recent]}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Puts every env back in its episode in flight: reset to its seed, actions replayed."""
+        seeds = state["episode_seed"].numpy().astype(np.int64)
+        lengths = state["episode_len"].numpy().astype(np.int64)
+        actions = state["episode_actions"].numpy().astype(np.float32)
+        if seeds.shape != (self.num_envs,) or actions.shape != self.episode_actions.shape:
+            raise ValueError(f"the checkpoint's collector has {seeds.shape[0]} envs and "
+                             f"{actions.shape[0]}-step episodes, this config "
+                             f"{self.num_envs} and {self.episode_actions.shape[0]}")
+        replay_steps(self.envs, seeds, lengths, actions)
+        self.episode_seed, self.episode_len = seeds, lengths
+        self.episode_actions = actions.copy()
+        self.hidden = state["hidden"].to(self.device)
+        self.episode_start = state["episode_start"].to(self.device)
+        self.recent.clear()
+        self.recent.extend((int(c), float(r), int(n)) for c, r, n in state["recent"])
+
+
+def replay_steps(envs: CrowdVectorEnv, seeds: np.ndarray, lengths: np.ndarray,
+                 actions: np.ndarray) -> None:
+    """Leaves env i of `envs` after ``lengths[i]`` steps of the episode of seed ``seeds[i]``
+    with actions ``actions[:lengths[i], i]``. The replays are aligned to end together: env i
+    is reset to its seed at step ``K - lengths[i]`` of the K-step replay (before that it is
+    stepped with zero actions, which its reset then forgets)."""
+    total = int(lengths.max(initial=0))
+    start = total - lengths
+    batch = np.zeros((envs.num_envs, 2), np.float32)
+    for k in range(total):
+        for i in np.flatnonzero(start == k):
+            envs.core.reset_env(int(i), int(seeds[i]))
+        batch.fill(0.0)
+        playing = np.flatnonzero(start <= k)
+        batch[playing] = actions[k - start[playing], playing]
+        envs.step(batch)
+    for i in np.flatnonzero(lengths == 0):
+        envs.core.reset_env(int(i), int(seeds[i]))
+
+
+class _Nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
