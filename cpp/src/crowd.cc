@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #include "pas/orca.h"
 
@@ -190,6 +191,39 @@ void CrowdEnv::reset(std::uint64_t seed) {
       std::memcpy(&obs_ring_[k * cells], &obs_ring_[obs_head_ * cells], cells);
   for (int k = 0; k < params_.gt_frames; ++k)
     if (k != gt_head_) std::memcpy(&gt_ring_[k * cells], &gt_ring_[gt_head_ * cells], cells);
+}
+
+void CrowdEnv::set_scene(const Scene& scene) {
+  const ScenarioParams& s = params_.scenario;
+  const std::size_t nh = humans_.size();
+  if (scene.humans.size() != nh || scene.human_goals.size() != nh)
+    throw std::invalid_argument("set_scene: humans and human_goals must hold num_humans = " +
+                                std::to_string(nh) + " entries");
+  robot_pos_ = scene.robot_position;
+  if (s.kinematics == Kinematics::kUnicycle) {
+    robot_theta_ = scene.robot_heading;
+    unicycle_v_ = scene.robot_speed;
+    unicycle_omega_ = 0.0;
+    robot_vel_ = Vec2(std::cos(robot_theta_), std::sin(robot_theta_)) * unicycle_v_;
+  } else {
+    robot_theta_ = 0.0;
+    robot_vel_ = scene.robot_velocity;
+  }
+  for (std::size_t h = 0; h < nh; ++h) {
+    humans_[h] = scene.humans[h];
+    human_goal_[h] = scene.human_goals[h];
+    human_vel_[h] = Vec2::Zero();
+    crowd_->set_agent_position(h, to_orca(humans_[h].center));
+    crowd_->set_agent_velocity(h, OrcaVec(0.0, 0.0));
+    crowd_->set_agent_radius(h, humans_[h].radius + s.orca_radius_pad + s.orca_safety_space);
+  }
+  const std::uint64_t seed = stats_.seed;
+  stats_ = EpisodeStats{};
+  stats_.seed = seed;
+  prev_goal_dist_ = (robot_pos_ - goal_).norm();
+  std::fill(last_seen_.begin(), last_seen_.end(), -1);
+  std::fill(observed_vel_.begin(), observed_vel_.end(), Vec2::Zero());
+  observe();
 }
 
 double CrowdEnv::min_gap() const {

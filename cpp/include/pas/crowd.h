@@ -181,6 +181,17 @@ struct EpisodeStats {
   bool swept_collision = false;
 };
 
+// A constructed scene (CrowdEnv::set_scene): exact positions for tests of the reward and the
+// episode end. World frame, goal at the origin.
+struct Scene {
+  Vec2 robot_position{0, 0};  // [m]
+  Vec2 robot_velocity{0, 0};  // holonomic [m/s]; ignored by the unicycle (see speed)
+  double robot_heading = 0.0;  // unicycle [rad]
+  double robot_speed = 0.0;    // unicycle v [m/s]
+  std::vector<Circle> humans;  // centre [m] and radius [m]; humans start at rest
+  std::vector<Vec2> human_goals;  // [m]; a human at its goal stands still
+};
+
 class CrowdEnv {
  public:
   explicit CrowdEnv(const EnvParams& params);
@@ -197,6 +208,10 @@ class CrowdEnv {
   // max_accel * dt and |v| within max_speed. Unicycle: action = (dv [m/s], dtheta [rad]),
   // clipped to their per-step limits, |v| <= max_speed. Non-finite actions count as zero.
   StepResult step(double a0, double a1);
+
+  // Replaces the current state by `scene` (sizes: num_humans) without the spawn rules; the
+  // episode's counters restart at 0 and the observation is rebuilt. For tests.
+  void set_scene(const Scene& scene);
 
   // The action the ORCA robot would take now: against every human (ground_truth) or only the
   // humans detected in the current observation, at their observed positions and velocities.
