@@ -127,9 +127,9 @@ def test_yaml11_words_are_not_bools(tmp_path, word):
 
 
 def test_true_false_are_bools(tmp_path):
-    p = write(tmp_path, "env:\n  grid:\n    heading_aligned: true\nppo:\n  norm_adv: false\n")
+    p = write(tmp_path, "env:\n  grid:\n    heading_aligned: true\nppo:\n  clip_vloss: false\n")
     cfg = load_config([p])
-    assert cfg.env.grid.heading_aligned is True and cfg.ppo.norm_adv is False
+    assert cfg.env.grid.heading_aligned is True and cfg.ppo.clip_vloss is False
 
 
 def test_empty_file_means_no_overrides(tmp_path):
@@ -212,3 +212,69 @@ def test_preset_files(tmp_path):
     assert turtle.env.scenario.kinematics == "unicycle"
     paper = load_config([REPO / "configs" / "paper.yaml"])
     assert config_to_dict(paper) == config_to_dict(Config())
+
+
+# ---- schema versions and retired options --------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_save_config_writes_the_schema_version_first_and_loads_back(tmp_path):
+    from pas.config import SCHEMA_VERSION
+    cfg = load_config([], ["ppo.gamma=0.995"])
+    save_config(cfg, tmp_path / "c.yaml")
+    lines = [ln for ln in (tmp_path / "c.yaml").read_text().splitlines()
+             if not ln.startswith("#")]
+    assert lines[0] == f"schema_version: {SCHEMA_VERSION}" and SCHEMA_VERSION == 2
+    assert config_to_dict(load_config([tmp_path / "c.yaml"])) == config_to_dict(cfg)
+
+
+@pytest.mark.parametrize("version", [0, 3, "2", True])
+def test_unknown_schema_versions_are_refused(tmp_path, version):
+    with pytest.raises(ConfigError, match="schema_version"):
+        load_config([write(tmp_path, f"schema_version: {version!r}\n".replace("'", '"'))])
+
+
+def test_retired_options_load_only_at_their_inert_value(tmp_path):
+    from pas.config.schema import RETIRED
+    import yaml
+    for dotted, inert in RETIRED.items():
+        section, key = dotted.split(".")
+        p = write(tmp_path, yaml.safe_dump({section: {key: inert}}))
+        assert config_to_dict(load_config([p])) == config_to_dict(Config()), dotted
+        assert config_to_dict(load_config([], [f"{dotted}={yaml.safe_dump(inert).split()[0]}"])) \
+            == config_to_dict(Config())
+    p = write(tmp_path, "ppo:\n  teacher: gt-orca\n")
+    with pytest.raises(ConfigError) as e:
+        load_config([p])
+    msg = str(e.value)
+    assert str(p) in msg and "ppo.teacher: retired in schema version 2" in msg and "none" in msg
+    with pytest.raises(ConfigError, match="train.ema_decay: retired in schema version 2.*0.0"):
+        load_config([], ["train.ema_decay=0.99"])
+    with pytest.raises(ConfigError, match="model.privileged_critic: retired"):
+        config_from_dict({"model": {"privileged_critic": True}})
+
+
+def _committed_configs() -> list[Path]:
+    found = sorted((ROOT / "configs").glob("*.yaml"))
+    results = ROOT / "docs" / "results"
+    found += sorted(p for p in results.rglob("*.yaml")
+                    if p.name == "config.yaml" or p.name.endswith(".config.yaml"))
+    return found
+
+
+def test_every_committed_config_loads():
+    """configs/, the shipped policy's config and every result's resolved config (version 1
+    files included) load; one that used a retired option at another value is refused with
+    the retired message, nothing else."""
+    paths = _committed_configs()
+    assert ROOT / "docs" / "results" / "pas_vae" / "config.yaml" in paths
+    refused = []
+    for p in paths:
+        try:
+            load_config([p])
+        except ConfigError as e:
+            assert "retired in schema version 2" in str(e), (p, str(e))
+            refused.append(p)
+    assert ROOT / "docs" / "results" / "pas_vae" / "config.yaml" not in refused
+    assert not [p for p in refused if p.parent == ROOT / "configs"]

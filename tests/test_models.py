@@ -244,33 +244,3 @@ def test_sequence_features_equal_the_step_by_step_recurrence():
             slow.append(f)
         assert torch.allclose(m.sequence_features(z, state, h0, torch.zeros(T, B)),
                               torch.stack(slow), atol=1e-5)
-
-
-def test_privileged_critic_reads_the_ground_truth_latent_and_the_actor_does_not():
-    agent = _agent("configs/quick.yaml", "model.privileged_critic=true")
-    m = agent.model
-    assert m.privileged_dim == m.latent_dim and m.critic[0].in_features == 128 + m.latent_dim
-    obs = _obs(3)
-    grid, state = grid_to_float(torch.as_tensor(obs["grid"])), torch.as_tensor(obs["state"])
-    h0, start = agent.initial_state(3), torch.ones(3)
-    z_gt = m.gt_latent(grid_to_float(torch.as_tensor(obs["gt"])))
-    with torch.no_grad():
-        seen = m.step(grid, state, h0, start, deterministic=True, privileged=z_gt)
-        blind = m.step(grid, state, h0, start, deterministic=True)
-        zeros = m.step(grid, state, h0, start, deterministic=True,
-                       privileged=torch.zeros_like(z_gt))
-        # the PPO pass gives the acting value for the same inputs
-        ev = m.evaluate(grid.unsqueeze(0), state.unsqueeze(0), h0, start.unsqueeze(0),
-                        seen["action"].unsqueeze(0), latents=seen["z"].unsqueeze(0),
-                        privileged=z_gt.unsqueeze(0))
-        v = m.value(grid, state, h0, start, noise=torch.zeros_like(z_gt), privileged=z_gt)
-    assert torch.equal(seen["action"], blind["action"])  # the policy never reads G_t
-    assert not torch.allclose(seen["value"], blind["value"])
-    assert torch.equal(blind["value"], zeros["value"])  # none given reads zeros
-    assert torch.allclose(ev["value"][0], seen["value"], atol=1e-5)
-    assert torch.allclose(v, seen["value"], atol=1e-5)
-    # the deployed module has no critic at all: the same action as the plain actor
-    a, _ = agent.act(obs, h0, np.ones(3, bool))
-    assert np.allclose(a, seen["action"].numpy(), atol=1e-6)
-    with pytest.raises(ConfigError, match="privileged_critic"):
-        build_model(load_config(["configs/obs_fe.yaml"], ["model.privileged_critic=true"]))

@@ -6,9 +6,8 @@ import pytest
 import torch
 
 from pas.learn.models.vae import elbo_loss
-from pas.learn.ppo.loss import (estimation_loss, kl_loss, normalize_advantages, pas_matching_loss,
-                          policy_loss, teacher_loss, teacher_weight, value_loss,
-                          annealed_lr)
+from pas.learn.ppo.loss import (annealed_lr, estimation_loss, kl_loss, normalize_advantages,
+                                pas_matching_loss, policy_loss, value_loss)
 
 
 def test_policy_loss_clipped_surrogate_values_and_gradient():
@@ -76,29 +75,6 @@ def test_estimation_and_elbo_sum_over_cells_mean_over_batch():
 def test_normalize_advantages():
     out = normalize_advantages(torch.tensor([1.0, 2.0, 3.0]))
     assert out.tolist() == pytest.approx([-1 / (1 + 1e-5), 0.0, 1 / (1 + 1e-5)])
-
-
-def test_teacher_loss_sums_dimensions_and_averages_frames():
-    mean = torch.tensor([[1.0, 2.0], [0.0, -1.0]], requires_grad=True)
-    teacher = torch.tensor([[0.0, 0.0], [0.5, 1.0]], requires_grad=True)
-    loss = teacher_loss(mean, teacher)
-    # frame 0: 1 + 4 = 5; frame 1: 0.25 + 4 = 4.25; mean 4.625
-    assert loss.item() == pytest.approx(4.625)
-    loss.backward()
-    # d/d mean = 2 (mean - teacher) / frames; the teacher is a label: no gradient
-    assert torch.allclose(mean.grad, torch.tensor([[1.0, 2.0], [-0.5, -2.0]]))
-    assert teacher.grad is None
-    # (T, B, 2) sequences give the same mean over all frames
-    assert teacher_loss(mean.detach().view(2, 1, 2), teacher.detach().view(2, 1, 2)).item() \
-        == pytest.approx(4.625)
-
-
-def test_teacher_weight_decays_linearly_to_zero_and_stays():
-    assert teacher_weight(2.0, 100, 0) == 2.0
-    assert teacher_weight(2.0, 100, 25) == pytest.approx(1.5)
-    assert teacher_weight(2.0, 100, 100) == 0.0
-    assert teacher_weight(2.0, 100, 250) == 0.0
-    assert teacher_weight(0.5, 0, 10**9) == 0.5  # no decay
 
 
 def test_annealed_lr_plain_line_and_knee():

@@ -12,7 +12,8 @@ import torch
 
 import pas
 from pas.learn.select import candidates, select
-from pas.learn.train import TopCheckpoints, top_name
+from pas.learn.checkpoints import TopCheckpoints, top_name
+from pas.util import PasError
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["model.channels=[4,4,8,8,4]", "train.torch_threads=1", "ppo.num_envs=4",
@@ -95,24 +96,23 @@ def test_select_installs_the_winner_and_keeps_the_old_best(run):
         assert (run / "best_val.pt").read_bytes() == kept
 
 
-def test_candidates_offer_trained_and_averaged_weights_of_the_same_step(tmp_path):
+def test_candidates_are_one_per_step_best_first(tmp_path):
     (tmp_path / "top").mkdir()
-    averaged = _payload(500, 0.8) | {"ema_decay": 0.98}
-    torch.save(averaged, tmp_path / "best.pt")
-    torch.save(averaged, tmp_path / "top" / "step_000000500.pt")
-    torch.save(_payload(500, 0.7), tmp_path / "latest.pt")  # the trained weights
+    torch.save(_payload(500, 0.8), tmp_path / "best.pt")
+    torch.save(_payload(500, 0.8), tmp_path / "top" / "step_000000500.pt")
+    torch.save(_payload(300, 0.7), tmp_path / "top" / "step_000000300.pt")
+    torch.save(_payload(500, 0.7), tmp_path / "latest.pt")
     found = candidates(tmp_path)
-    assert [(p.name, bool(c.get("ema_decay"))) for p, c in found] == \
-        [("latest.pt", False), ("best.pt", True)]
+    assert [p.name for p, _ in found] == ["step_000000300.pt", "best.pt"]
 
 
 def test_select_refuses_test_seeds_and_non_runs(run, tmp_path):
-    with pytest.raises(SystemExit, match="overlap the test seeds 1000..1499"):
+    with pytest.raises(PasError, match="overlap the test seeds 1000..1499"):
         select(run, episodes=10, seed_base=995, progress=False)
-    with pytest.raises(SystemExit, match="no config.yaml"):
+    with pytest.raises(PasError, match="no config.yaml"):
         select(tmp_path, episodes=4, seed_base=100, progress=False)
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "config.yaml").write_text((run / "config.yaml").read_text())
     (tmp_path / "bad" / "best.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(SystemExit, match="cannot read"):
+    with pytest.raises(PasError, match="cannot read"):
         select(tmp_path / "bad", episodes=4, seed_base=100, progress=False)
