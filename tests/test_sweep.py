@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import signal
 import subprocess
@@ -99,9 +100,24 @@ def test_tiny_sweep_retry_skip_and_report(tmp_path, run_sweep):
             assert f"{m}_mean" in r and f"{m}_se" in r
     assert rows[1]["total_steps"] == "256" and rows[1]["train_steps"] == "256"
     assert rows[0]["success_rate_se"] == "0.0"  # ORCA is deterministic: identical seeds
-    sr = [json.loads((out / "obs-fe" / f"seed_{s}" / "result.json").read_text())["success_rate"]
-          for s in (0, 1)]
-    assert float(rows[1]["success_rate_mean"]) == pytest.approx(sum(sr) / 2)
+    # Every mean is the mean of its seeds' results. A 256-step obs-fe policy succeeds in no
+    # episode (0.0 == 0.0 proves nothing), so the comparison must include non-zero values:
+    # gt-orca's success rate and both rows' timeout / collision rates and path lengths.
+    nonzero = 0
+    for r in rows:
+        res = [json.loads((out / r["row"] / f"seed_{s}" / "result.json").read_text())
+               for s in (0, 1)]
+        for m in ("success_rate", "collision_rate", "timeout_rate", "discomfort_rate",
+                  "path_length", "is_obs_occupied_free"):
+            # a seed without a success has no path length (null): the report skips it
+            vals = [x[m] for x in res if x[m] is not None and math.isfinite(x[m])]
+            if not vals:
+                assert r[f"{m}_mean"] in ("", "nan"), (r["row"], m, r[f"{m}_mean"])
+                continue
+            assert float(r[f"{m}_mean"]) == pytest.approx(sum(vals) / len(vals)), (r["row"], m)
+            nonzero += any(v != 0 for v in vals)
+    assert float(rows[0]["success_rate_mean"]) > 0.5  # gt-orca on 10 episodes
+    assert nonzero >= 6, nonzero
     md = (out / "report.md").read_text()
     assert "| gt-orca | 2 |" in md and "| obs-fe | 2 | 256 | 256 | 10 |" in md
     assert "All 4 planned runs finished." in md
