@@ -85,11 +85,9 @@ def test_orca_simulator_inputs_fuzz_test(a, precision):
 
 @pytest.fixture(scope="module")
 def small_env():
-    from pas.config import EnvConfig, config_to_dict
+    from pas.config import EnvConfig
 
-    p = config_to_dict(EnvConfig())
-    p.pop("grid_dtype")
-    p.pop("num_threads")
+    p = EnvConfig().core_params()
     p["laser"].update(SMALL_LASER)
     p["grid"].update(SMALL_GRID)
     core = _core.BatchEnv(2, p, 0, 2)
@@ -97,15 +95,14 @@ def small_env():
 
 
 def good_buffers(core):
-    n, g, sd = core.num_envs, core.grid_size, core.state_dim
-    return {"obs": np.zeros((n, core.obs_frames, g, g), np.uint8),
-            "state": np.zeros((n, sd), np.float32), "reward": np.zeros(n, np.float32),
-            "terminated": np.zeros(n, np.uint8), "truncated": np.zeros(n, np.uint8),
-            "info": np.zeros(n, np.int32), "min_dist": np.zeros(n, np.float32)}
+    """The required buffers of _core.BATCH_BUFFERS, uint8 grids."""
+    dims = {"num_envs": core.num_envs, "obs_frames": core.obs_frames,
+            "gt_frames": core.gt_frames, "size": core.grid_size, "state_dim": core.state_dim}
+    return {name: np.zeros([dims[d] for d in shape], np.uint8 if dtype == "grid" else dtype)
+            for name, dtype, shape, required in _core.BATCH_BUFFERS if required}
 
 
-@given(a=arrays(), key=st.sampled_from(["obs", "state", "reward", "terminated", "info", "gt",
-                                        "final_obs", "episode_seed", "bogus"]),
+@given(a=arrays(), key=st.sampled_from([b[0] for b in _core.BATCH_BUFFERS] + ["bogus"]),
        grid_dtype=st.sampled_from(["uint8", "float16", "int7"]))
 def test_batch_env_buffers_and_actions_fuzz_test(small_env, a, key, grid_dtype):
     core = small_env
