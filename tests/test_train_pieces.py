@@ -1,0 +1,141 @@
+"""The pieces of the training loop, one by one: rollout collection, advantages, the PPO update,
+the non-finite guard, checkpoints and progress.csv (unit tests, tiny networks, CPU)."""
+
+import numpy as np
+import pytest
+import torch
+
+from pas.config import load_config
+from pas.learn.agent import build_agent
+from pas.learn.checkpoints import (PROGRESS_FIELDS, ProgressLog, RunCheckpoints, rng_state,
+                                   set_rng_state)
+from pas.learn.rollout import RolloutCollector, replay_steps
+from pas.learn.train import new_storage
+from pas.learn.update import (NonFiniteAbort, NonFiniteGuard, PPOUpdate, compute_advantages,
+                              make_optimizer)
+from pas.sim.envs import CrowdVectorEnv
+
+TINY = ["model.channels=[4,4,8,8,4]", "ppo.num_envs=4", "ppo.num_steps=12",
+        "ppo.num_minibatches=2", "ppo.update_epochs=2", "env.scenario.max_steps=10"]
+
+
+@pytest.fixture
+def parts():
+    torch.manual_seed(0)
+    cfg = load_config(["configs/obs_fe.yaml"], TINY)
+    agent = build_agent(cfg)
+    device = torch.device("cpu")
+    return cfg, agent.model, RolloutCollector(cfg, device), new_storage(cfg, agent.model, device)
+
+
+def test_collection_fills_the_storage_and_bootstraps_timeouts(parts):
+    cfg, model, collector, storage = parts
+    out = collector.collect(model, storage)
+    T = cfg.ppo.num_steps
+    assert storage.episode_start[0].eq(1).all()  # the first observation starts every episode
+    # 10-step episodes in 12 steps: every env ends one; timeouts carry V(final observation)
+    ended = storage.dones.sum(0)
+    assert (ended >= 1).all()
+    trunc = storage.truncated.bool()
+    assert trunc.any() and torch.all(storage.final_values[trunc] != 0)
+    assert torch.all(storage.final_values[~trunc] == 0)
+    assert out["reward_sum"] == pytest.approx(float(storage.rewards.sum()), rel=1e-5)
+    assert len(collector.recent) == int(ended.sum()) and storage.last_value.abs().sum() > 0
+    # the next rollout starts where this one stopped (episode starts after the ends)
+    assert torch.equal(collector.episode_start, storage.dones[T - 1])
+
+
+def test_collector_state_puts_the_envs_back_in_their_episodes(parts):
+    cfg, model, collector, storage = parts
+    torch.manual_seed(1)
+    collector.collect(model, storage)
+    state = collector.state_dict()
+    again = RolloutCollector(cfg, torch.device("cpu"))
+    again.load_state_dict(state)
+    for key in ("grid", "gt", "state"):
+        assert np.array_equal(again.obs[key], collector.obs[key]), key
+    assert torch.equal(again.hidden, collector.hidden)
+    assert list(again.recent) == list(collector.recent)
+    # and both go on identically
+    torch.manual_seed(2)
+    collector.collect(model, storage)
+    first = storage.rewards.clone()
+    torch.manual_seed(2)
+    again.collect(model, storage)
+    assert torch.equal(storage.rewards, first)
+
+
+def test_replay_aligns_episodes_of_different_lengths():
+    cfg = load_config([], ["env.scenario.max_steps=50"])
+    ref = CrowdVectorEnv(3, cfg.env, seed_base=40, copy=True)
+    ref.reset()
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (5, 3, 2)).astype(np.float32)
+    lengths = np.array([5, 0, 2])
+    for k in range(5):  # each env steps its own count: the others replay their first steps
+        obs, *_ = ref.step(actions[k])
+        if k == 1:
+            after2 = obs["state"][2].copy()
+    env = CrowdVectorEnv(3, cfg.env, seed_base=7, copy=True)
+    env.reset()
+    replay_steps(env, np.array([40, 41, 42]), lengths, actions)
+    state = env.buffers["state"]
+    assert np.array_equal(state[0], obs["state"][0]) and np.array_equal(state[2], after2)
+    fresh = CrowdVectorEnv(3, cfg.env, seed_base=40, copy=True)
+    assert np.array_equal(state[1], fresh.reset()[0]["state"][1])
+
+
+def test_advantages_are_normalised_and_the_update_moves_the_weights(parts):
+    cfg, model, collector, storage = parts
+    collector.collect(model, storage)
+    compute_advantages(model, storage, cfg.ppo)
+    assert abs(float(storage.advantages.mean())) < 1e-5
+    assert float(storage.advantages.std()) == pytest.approx(1.0, abs=1e-3)
+    optimizer, groups = make_optimizer(model, cfg.ppo)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    stats = PPOUpdate(model, optimizer, groups, cfg.ppo, torch.Generator().manual_seed(0),
+                      NonFiniteGuard()).run(storage)
+    assert stats["grad_steps"] == cfg.ppo.update_epochs * cfg.ppo.num_minibatches
+    assert {"policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac"} <= set(stats)
+    assert not torch.equal(before["action_mean.weight"], model.state_dict()["action_mean.weight"])
+
+
+def test_the_guard_skips_then_aborts_after_a_run_of_bad_steps():
+    guard = NonFiniteGuard(limit=3)
+    guard.bad()
+    guard.good()
+    guard.bad()
+    guard.bad()
+    assert guard.total == 3 and guard.in_a_row == 2
+    with pytest.raises(NonFiniteAbort, match="3 non-finite losses or gradients in a row"):
+        guard.bad()
+
+
+def test_checkpoints_keep_the_best_and_refuse_non_finite_weights(tmp_path):
+    cps = RunCheckpoints(tmp_path, keep_top=1)
+    good, bad = {"w": torch.ones(2)}, {"w": torch.tensor([1.0, float("nan")])}
+    cps.validated(good, 1, 100, {"success_rate": 0.5})
+    cps.validated(bad, 2, 200, {"success_rate": 0.9})
+    assert cps.best_val == 0.5 and torch.load(tmp_path / "best.pt")["global_step"] == 100
+    assert [p.name for p in (tmp_path / "top").iterdir()] == ["step_000000100.pt"]
+    assert not cps.save_latest({"model": bad}) and not (tmp_path / "latest.pt").exists()
+    assert cps.save_latest({"model": good, "global_step": 100})
+    resumed = RunCheckpoints(tmp_path, 1, torch.load(tmp_path / "latest.pt"))
+    assert resumed.best_val == 0.5
+
+
+def test_rng_state_round_trip_includes_the_minibatch_generator():
+    gen = torch.Generator().manual_seed(3)
+    saved = rng_state(gen)
+    a = (torch.rand(3), np.random.rand(), torch.randperm(8, generator=gen))
+    set_rng_state(saved, gen)
+    b = (torch.rand(3), np.random.rand(), torch.randperm(8, generator=gen))
+    assert torch.equal(a[0], b[0]) and a[1] == b[1] and torch.equal(a[2], b[2])
+
+
+def test_progress_log_drops_the_rows_after_the_resumed_update(tmp_path):
+    log = ProgressLog(tmp_path / "progress.csv")
+    for u in (1, 2, 3):
+        log.append({"update": u, "global_step": 10 * u})
+    assert ProgressLog(tmp_path / "progress.csv", resumed_update=2).rows()[-1]["update"] == "2"
+    assert list(log.rows()[0]) == PROGRESS_FIELDS
