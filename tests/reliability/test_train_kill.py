@@ -36,7 +36,7 @@ TINY = ["model.channels=[4,4,8,8,4]", "train.torch_threads=1", f"ppo.num_envs={N
         "eval.val_episodes=2", "eval.num_envs=2", "train.val_interval=1000",
         "train.checkpoint_interval=1", "train.log_interval=1", "env.scenario.max_steps=40"]
 KEYS = {"model", "optimizer", "update", "global_step", "best_val", "nonfinite_total",
-        "env_seed_next", "rng"}
+        "collector", "rng"}
 
 
 def _cmd(out, total_updates, resume):

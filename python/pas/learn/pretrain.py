@@ -31,7 +31,7 @@ import torch
 
 from pas.learn.agent import resolve_device
 from pas.config import Config, ConfigError, config_to_dict, load_config, save_config
-from pas.util import atomic_write_bytes
+from pas.util import PasError, atomic_write_bytes
 from pas.sim.envs import CrowdVectorEnv
 from pas.learn.models.vae import GTVAE, elbo_loss
 
@@ -145,7 +145,7 @@ def prepare_run(cfg: Config, out: Path, prog: str) -> torch.device:
         out.mkdir(parents=True, exist_ok=True)
         save_config(cfg, out / "config.yaml")
     except OSError as e:
-        raise SystemExit(f"{prog}: output folder {out} is not writable: {e.strerror or e}")
+        raise PasError(f"output folder {out} is not writable: {e.strerror or e}") from None
     torch.manual_seed(cfg.train.seed)
     if cfg.train.torch_threads:
         torch.set_num_threads(cfg.train.torch_threads)
@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     train = data["train"]
     steps_per_epoch = len(train) // pc.batch_size  # drop_last, as upstream
     if steps_per_epoch == 0:
-        raise SystemExit(f"pas.pretrain: {len(train)} training frames < batch {pc.batch_size}")
+        raise PasError(f"{len(train)} training frames < batch {pc.batch_size}")
     gen = torch.Generator().manual_seed(cfg.train.seed)
     best_val = math.inf
     bar = tqdm(range(pc.epochs), unit="epoch", dynamic_ncols=True,
@@ -200,7 +200,7 @@ def main(argv=None) -> int:
             recon, mu, logvar = model(x)
             loss, rec, kl = elbo_loss(recon, x, mu, logvar, pc.kl_coef)
             if not torch.isfinite(loss):
-                raise SystemExit(f"pas.pretrain: non-finite loss at epoch {epoch + 1}")
+                raise PasError(f"non-finite loss at epoch {epoch + 1}")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
