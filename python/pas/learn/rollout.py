@@ -68,14 +68,14 @@ class RolloutCollector:
         ``storage.last_value``. Returns the summed reward of the rollout."""
         model.eval()
         reward_sum = 0.0
-        for t in range(self.num_steps):
+        for step in range(self.num_steps):
             with self._phase("inference"):
-                actions = self._act(model, storage, t)
+                actions = self._act(model, storage, step)
             with self._phase("simulation"):
                 obs, reward, term, trunc, info = self.envs.step(actions)
             with self._phase("inference"):
                 reward_sum += float(np.sum(reward))
-                self._record(model, storage, t, obs, reward, term, trunc, info, actions)
+                self._record(model, storage, step, obs, reward, term, trunc, info, actions)
         with self._phase("update"):
             storage.last_value.copy_(model.value(
                 grid_to_float(self.grids()), torch.as_tensor(self.obs["state"],
@@ -89,34 +89,34 @@ class RolloutCollector:
             return None
         return torch.zeros(rows, model.latent_dim, device=self.device)
 
-    def _act(self, model, storage: RolloutStorage, t: int) -> np.ndarray:
+    def _act(self, model, storage: RolloutStorage, step: int) -> np.ndarray:
         grid_codes = self.grids()
-        storage.grid[t].copy_(grid_codes)
+        storage.grid[step].copy_(grid_codes)
         state = torch.as_tensor(self.obs["state"], device=self.device)
-        storage.state[t].copy_(state)
+        storage.state[step].copy_(state)
         if self.gaussian:
-            storage.gt[t].copy_(torch.as_tensor(self.obs["gt"][:, -1:], device=self.device))
-        storage.hidden[t].copy_(self.hidden)
-        storage.episode_start[t].copy_(self.episode_start)
-        step = model.step(grid_to_float(grid_codes), state, self.hidden, self.episode_start)
-        self.hidden = step["hidden"]
-        storage.actions[t].copy_(step["action"])
-        storage.logprobs[t].copy_(step["logprob"])
-        storage.values[t].copy_(step["value"])
-        storage.latents[t].copy_(step["z"])
+            storage.gt[step].copy_(torch.as_tensor(self.obs["gt"][:, -1:], device=self.device))
+        storage.hidden[step].copy_(self.hidden)
+        storage.episode_start[step].copy_(self.episode_start)
+        acted = model.step(grid_to_float(grid_codes), state, self.hidden, self.episode_start)
+        self.hidden = acted["hidden"]
+        storage.actions[step].copy_(acted["action"])
+        storage.logprobs[step].copy_(acted["logprob"])
+        storage.values[step].copy_(acted["value"])
+        storage.latents[step].copy_(acted["z"])
         if self.gaussian:
-            storage.noise[t].copy_(step["noise"])
-        return step["action"].cpu().numpy()
+            storage.noise[step].copy_(acted["noise"])
+        return acted["action"].cpu().numpy()
 
-    def _record(self, model, storage: RolloutStorage, t: int, obs, reward, term, trunc, info,
+    def _record(self, model, storage: RolloutStorage, step: int, obs, reward, term, trunc, info,
                 actions: np.ndarray) -> None:
         """The step's outcome into the storage and the episode bookkeeping."""
         self.obs = obs
         done = term | trunc
-        storage.rewards[t].copy_(torch.as_tensor(reward, dtype=torch.float32,
+        storage.rewards[step].copy_(torch.as_tensor(reward, dtype=torch.float32,
                                                  device=self.device))
-        storage.dones[t].copy_(torch.as_tensor(done, device=self.device))
-        storage.truncated[t].copy_(torch.as_tensor(trunc, device=self.device))
+        storage.dones[step].copy_(torch.as_tensor(done, device=self.device))
+        storage.truncated[step].copy_(torch.as_tensor(trunc, device=self.device))
         if trunc.any():
             # A timeout is not terminal: bootstrap from V(final observation), evaluated with the
             # hidden state that observation would have met (latent mean).
@@ -125,22 +125,24 @@ class RolloutCollector:
             fg = grid_to_float(torch.as_tensor(final[self.input_key][idx, -self.in_channels:],
                                                device=self.device))
             fs = torch.as_tensor(final["state"][idx], device=self.device)
-            v = model.value(fg, fs, self.hidden[idx], torch.zeros(len(idx), device=self.device),
-                            noise=self._zero_noise(model, len(idx)))
-            storage.final_values[t].zero_()
-            storage.final_values[t, torch.as_tensor(idx, device=self.device)] = v
+            value = model.value(fg, fs, self.hidden[idx],
+                                torch.zeros(len(idx), device=self.device),
+                                noise=self._zero_noise(model, len(idx)))
+            storage.final_values[step].zero_()
+            storage.final_values[step, torch.as_tensor(idx, device=self.device)] = value
         self.episode_start = torch.as_tensor(done, dtype=torch.float32, device=self.device)
         envs = np.arange(self.num_envs)
         self.episode_actions[self.episode_len, envs] = actions
         self.episode_len += 1
-        for i in np.flatnonzero(done):
-            if int(info["episode"]["seed"][i]) != self.episode_seed[i]:
-                raise RuntimeError(f"training env {i} played seed {info['episode']['seed'][i]}, "
-                                   f"expected {self.episode_seed[i]}")
-            self.recent.append((int(info["code"][i]), float(info["episode"]["r"][i]),
-                                int(info["episode"]["l"][i])))
-            self.episode_seed[i] += self.num_envs
-            self.episode_len[i] = 0
+        for env in np.flatnonzero(done):
+            if int(info["episode"]["seed"][env]) != self.episode_seed[env]:
+                raise RuntimeError(f"training env {env} played seed "
+                                   f"{info['episode']['seed'][env]}, expected "
+                                   f"{self.episode_seed[env]}")
+            self.recent.append((int(info["code"][env]), float(info["episode"]["r"][env]),
+                                int(info["episode"]["l"][env])))
+            self.episode_seed[env] += self.num_envs
+            self.episode_len[env] = 0
 
     def episode_stats(self) -> dict:
         """Rates, mean return and length over the last ``RECENT_EPISODES`` finished episodes
@@ -149,12 +151,12 @@ class RolloutCollector:
         if not self.recent:
             return dict.fromkeys(("success_rate", "collision_rate", "timeout_rate",
                                   "episode_return", "episode_length"), "")
-        codes = np.array([c for c, _, _ in self.recent])
+        codes = np.array([code for code, _, _ in self.recent])
         return {"success_rate": float((codes == _core.INFO_SUCCESS).mean()),
                 "collision_rate": float((codes == _core.INFO_COLLISION).mean()),
                 "timeout_rate": float((codes == _core.INFO_TIMEOUT).mean()),
-                "episode_return": float(np.mean([r for _, r, _ in self.recent])),
-                "episode_length": float(np.mean([n for _, _, n in self.recent]))}
+                "episode_return": float(np.mean([ret for _, ret, _ in self.recent])),
+                "episode_length": float(np.mean([steps for _, _, steps in self.recent]))}
 
     # ---- exact resume ---------------------------------------------------------------------------
 
@@ -173,7 +175,7 @@ class RolloutCollector:
                 "episode_actions": torch.from_numpy(self.episode_actions.copy()),
                 "hidden": self.hidden.cpu().clone(),
                 "episode_start": self.episode_start.cpu().clone(),
-                "recent": [list(e) for e in self.recent]}
+                "recent": [list(episode) for episode in self.recent]}
 
     def load_state_dict(self, state: dict) -> None:
         """Puts every env back in its episode in flight: reset to its seed, actions replayed."""
@@ -190,7 +192,8 @@ class RolloutCollector:
         self.hidden = state["hidden"].to(self.device)
         self.episode_start = state["episode_start"].to(self.device)
         self.recent.clear()
-        self.recent.extend((int(c), float(r), int(n)) for c, r, n in state["recent"])
+        self.recent.extend((int(code), float(ret), int(steps))
+                           for code, ret, steps in state["recent"])
 
 
 def replay_steps(envs: CrowdVectorEnv, seeds: np.ndarray, lengths: np.ndarray,
@@ -202,15 +205,15 @@ def replay_steps(envs: CrowdVectorEnv, seeds: np.ndarray, lengths: np.ndarray,
     total = int(lengths.max(initial=0))
     start = total - lengths
     batch = np.zeros((envs.num_envs, 2), np.float32)
-    for k in range(total):
-        for i in np.flatnonzero(start == k):
-            envs.core.reset_env(int(i), int(seeds[i]))
+    for step in range(total):
+        for env in np.flatnonzero(start == step):
+            envs.core.reset_env(int(env), int(seeds[env]))
         batch.fill(0.0)
-        playing = np.flatnonzero(start <= k)
-        batch[playing] = actions[k - start[playing], playing]
+        playing = np.flatnonzero(start <= step)
+        batch[playing] = actions[step - start[playing], playing]
         envs.step(batch)
-    for i in np.flatnonzero(lengths == 0):
-        envs.core.reset_env(int(i), int(seeds[i]))
+    for env in np.flatnonzero(lengths == 0):
+        envs.core.reset_env(int(env), int(seeds[env]))
 
 
 class _Nothing:

@@ -56,17 +56,18 @@ __all__ = ["main", "train", "parse_args", "PROGRESS_FIELDS"]
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m pas.train", description=__doc__.split("\n")[0])
-    p.add_argument("--config", action="append", default=[],
+    parser = argparse.ArgumentParser(prog="python -m pas.train",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--config", action="append", default=[],
                    help="YAML of overrides (configs/*.yaml), repeatable, applied in order; with "
                    "--resume the run's own config.yaml is used instead")
-    p.add_argument("--out", required=True, help="run folder")
-    p.add_argument("--total-steps", type=int, help="override ppo.total_steps")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/latest.pt")
-    p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
-    p.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+    parser.add_argument("--out", required=True, help="run folder")
+    parser.add_argument("--total-steps", type=int, help="override ppo.total_steps")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/latest.pt")
+    parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
+    parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. ppo.learning_rate=3e-4")
-    return p.parse_args(argv)
+    return parser.parse_args(argv)
 
 
 # ---- set-up -----------------------------------------------------------------------------------
@@ -108,11 +109,11 @@ def install_gt_vae(cfg: Config, model, out: Path) -> Config:
 
 
 def new_storage(cfg: Config, model, device: torch.device) -> RolloutStorage:
-    g = cfg.env.grid.size
+    size = cfg.env.grid.size
     vae = model.gt_vae is not None
-    return RolloutStorage(cfg.ppo.num_steps, cfg.ppo.num_envs, (model.in_channels, g, g),
+    return RolloutStorage(cfg.ppo.num_steps, cfg.ppo.num_envs, (model.in_channels, size, size),
                           model.state_dim, model.rnn_hidden, latent_dim=model.latent_dim,
-                          gaussian=vae, gt_shape=(1, g, g) if vae else None,
+                          gaussian=vae, gt_shape=(1, size, size) if vae else None,
                           grid_dtype=torch.uint8 if cfg.env.grid_dtype == "uint8"
                           else torch.float16, device=device)
 
@@ -157,10 +158,10 @@ def plot_curves(csv_path: Path, png_path: Path) -> None:
 
     def col(name):
         xs, ys = [], []
-        for r in rows:
-            if r.get(name) not in (None, ""):
-                xs.append(float(r["global_step"]))
-                ys.append(float(r[name]))
+        for row in rows:
+            if row.get(name) not in (None, ""):
+                xs.append(float(row["global_step"]))
+                ys.append(float(row[name]))
         return xs, ys
 
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
@@ -185,9 +186,9 @@ def plot_curves(csv_path: Path, png_path: Path) -> None:
     ax[1, 1].set_title("auxiliary losses")
     ax[1, 1].set_yscale("log")
     ax[1, 1].legend()
-    for a in ax.flat:
-        a.set_xlabel("env steps")
-        a.grid(alpha=0.3)
+    for axis in ax.flat:
+        axis.set_xlabel("env steps")
+        axis.grid(alpha=0.3)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=80)
@@ -202,15 +203,15 @@ def write_throughput(out: Path, timer: Timer, fps: float, global_step: int, devi
                   "torch_threads": torch.get_num_threads(), "num_envs": cfg.ppo.num_envs,
                   "num_steps": cfg.ppo.num_steps, "channels": list(cfg.model.channels),
                   "seconds": dict(timer.total),
-                  "share": {k: v / total for k, v in timer.total.items()}}
+                  "share": {phase: secs / total for phase, secs in timer.total.items()}}
     atomic_write_bytes(out / "throughput.json", json.dumps(throughput, indent=2).encode())
 
 
 def log_scalars(writer, row: dict, global_step: int) -> None:
-    for k, v in row.items():
-        if k not in ("update", "global_step") and v != "":
-            writer.add_scalar(f"val/{k}" if k.startswith("val_") else f"train/{k}", float(v),
-                              global_step)
+    for name, value in row.items():
+        if name not in ("update", "global_step") and value != "":
+            writer.add_scalar(f"val/{name}" if name.startswith("val_") else f"train/{name}",
+                              float(value), global_step)
 
 
 # ---- the loop ---------------------------------------------------------------------------------
@@ -270,9 +271,9 @@ def train(cfg: Config, out: Path, resume: bool = False) -> dict:
             compute_advantages(model, storage, ppo)
             try:
                 stats = updater.run(storage)
-            except NonFiniteAbort as e:
+            except NonFiniteAbort as abort:
                 bar.close()
-                raise PasError(f"{e} at update {update}: aborting (last good checkpoint: "
+                raise PasError(f"{abort} at update {update}: aborting (last good checkpoint: "
                                f"{out / 'latest.pt'})") from None
         update += 1
 
@@ -294,8 +295,8 @@ def train(cfg: Config, out: Path, resume: bool = False) -> dict:
             row.update(val_success_rate=val["success_rate"],
                        val_collision_rate=val["collision_rate"],
                        val_timeout_rate=val["timeout_rate"], val_return=val["return"])
-            for k, v in val.items():
-                writer.add_scalar(f"val/{k}", v, global_step)
+            for name, value in val.items():
+                writer.add_scalar(f"val/{name}", value, global_step)
             checkpoints.validated(model.state_dict(), update, global_step, val)
             bar.write(f"update {update} step {global_step}: validation success "
                       f"{val['success_rate']:.2f} collision {val['collision_rate']:.2f} "
@@ -356,6 +357,7 @@ def main(argv=None) -> int:
     result = train(cfg, Path(args.out), resume)
     total = sum(result["timer"].values()) or 1.0
     print(f"pas.train: {result['global_step']} steps, {result['fps']:.0f} frames/s; time share "
-          + ", ".join(f"{k} {v / total:.0%}" for k, v in sorted(result["timer"].items()))
+          + ", ".join(f"{phase} {secs / total:.0%}"
+                     for phase, secs in sorted(result["timer"].items()))
           + f"; best validation success {result['best_val']:.2f}")
     return 0

@@ -58,9 +58,9 @@ def make_optimizer(model, ppo: PPOConfig) -> tuple[torch.optim.Optimizer, list[l
     optimizer = torch.optim.Adam(trained, lr=ppo.learning_rate, eps=ppo.adam_eps)
     if ppo.encoder_epochs == 0:
         return optimizer, [trained]
-    encoder = {id(p) for p in model.encoder.parameters()}
+    encoder = {id(param) for param in model.encoder.parameters()}
     return optimizer, [list(model.encoder.parameters()),
-                       [p for p in trained if id(p) not in encoder]]
+                       [param for param in trained if id(param) not in encoder]]
 
 
 @torch.no_grad()
@@ -74,8 +74,8 @@ def compute_advantages(model, storage: RolloutStorage, ppo: PPOConfig) -> None:
     if storage.gt_latent is not None:
         T, N = storage.num_steps, storage.num_envs
         gts = storage.gt.reshape(T * N, *storage.gt.shape[2:])
-        storage.gt_latent.copy_(torch.cat([model.gt_latent(grid_to_float(c))
-                                           for c in gts.split(TARGET_CHUNK)]).view(T, N, -1))
+        storage.gt_latent.copy_(torch.cat([model.gt_latent(grid_to_float(chunk))
+                                           for chunk in gts.split(TARGET_CHUNK)]).view(T, N, -1))
 
 
 class PPOUpdate:
@@ -103,7 +103,7 @@ class PPOUpdate:
                     sums[name] += float(value.detach())
                     counts[name] += 1
         self.refresh_norm_stats(storage)
-        stats = {k: v / counts[k] for k, v in sums.items()}
+        stats = {name: total / counts[name] for name, total in sums.items()}
         stats["grad_steps"] = counts["policy_loss"]
         return stats
 
