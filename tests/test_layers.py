@@ -108,3 +108,19 @@ def test_command_shims_only_hand_over():
                                              isinstance(n.value, ast.Constant))]
         kinds = [type(n).__name__ for n in body]
         assert kinds == ["ImportFrom", "ImportFrom", "If"], f"{p.name}: {kinds}"
+
+
+MAX_FUNCTION_LINES = 120
+
+
+def test_no_function_longer_than_the_limit():
+    """Every function and method under python/pas fits on a screen or two (a 498-line training
+    loop was the reason for this rule)."""
+    long = []
+    for path in SOURCES:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.append(f"{module_name(path)}.{node.name}: {lines} lines")
+    assert not long, "\n".join(long)
