@@ -27,6 +27,7 @@ import pytest
 pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[1]
+ZERO_HOLD = 1.0  # launch/driver_params.yaml: after a stop, zeros this long, then silence [s]
 
 
 def _ros_package_dir() -> Path | None:
@@ -257,7 +258,7 @@ def test_killing_inference_stops_within_250ms(chain):
     procs["infer"].wait(5)
     t_last = last_cmd[0]
     assert t_kill - t_last < 0.2
-    time.sleep(1.6)
+    time.sleep(2.6)  # zeros for zero_hold = 1 s, then a second of silence to check
     after = [r for r in log.rows if r[0] > t_last]
     zeros = [r for r in after if r[1] == 0 and r[2] == 0 and r[3] == 0]
     assert zeros, "no zero Twist after the kill"
@@ -267,5 +268,10 @@ def test_killing_inference_stops_within_250ms(chain):
     window = [r[0] for r in zeros if r[0] <= t_zero + 1.0]
     gaps = [b - a for a, b in zip(window, window[1:])]
     assert window[-1] - t_zero >= 0.9 and max(gaps) <= 0.1, f"zeros: {len(window)}, gap {max(gaps):.3f}"
+    # ...then silence: nothing on cmd_vel after the hold (launch/driver_params.yaml zero_hold 1 s,
+    # plus one publish period and receipt delay), while we watch for another second.
+    late = [r for r in log.rows if r[0] > t_zero + ZERO_HOLD + 0.15]
+    assert not late, f"{len(late)} Twists after the {ZERO_HOLD} s zero hold"
+    assert time.time() - (t_zero + ZERO_HOLD) >= 0.9  # the silent window was watched
     assert procs["launch"].poll() is None
     stop_process(pub)

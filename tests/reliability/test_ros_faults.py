@@ -136,7 +136,7 @@ def test_frozen_sensors_stop_the_robot_fault_test(chain):
         os.kill(robot, signal.SIGCONT)
     after = [r for r in log.rows if t_stop < r[0] < t_stop + 2.0]
     zeros = [r for r in after if r[1] == 0 and r[2] == 0 and r[3] == 0]
-    assert zeros, "no zero Twist while the sensors were frozen"
+    assert len(zeros) >= 10, f"{len(zeros)} zero Twists while the sensors were frozen"
     t_zero = zeros[0][0]
     assert t_zero - t_stop <= SCAN_TIMEOUT + PUBLISH_PERIOD + 0.1, \
         f"first zero {1e3 * (t_zero - t_stop):.0f} ms after the freeze"
@@ -171,6 +171,9 @@ def test_frozen_inference_and_replayed_commands_never_move_the_robot_fault_test(
     after = [r for r in log.rows if t_freeze + 0.3 < r[0] < t_freeze + 3.0]
     moving = [r for r in after if r[1] != 0 or r[2] != 0 or r[3] != 0]
     assert not moving, f"{len(moving)} non-zero Twists on replayed commands"
+    # An empty window proves nothing: the driver must have been heard stopping the robot
+    # (zeros at 20 Hz for the zero hold of 1 s, some of it inside the window).
+    assert len(after) >= 10, f"only {len(after)} Twists while inference was frozen"
     assert "command refused" in _log(chain)
     _drive_to(chain, 4.0, 4.0)  # fresh commands after SIGCONT drive it again
     assert procs["launch"].poll() is None and procs["infer"].poll() is None

@@ -124,9 +124,9 @@ def test_double_rate_and_500_detections_keep_control_period_bounded_overload_tes
     assert max(flood_rss) - base_rss < 16 * 1024
     assert max(late) - min(late) < 4 * 1024, "pas_driver memory keeps growing"
     lat = [ms for seq, ms in _latencies(chain["latency"]) if seq > during[0][1]]
-    if len(lat) >= 40:
-        first, last = statistics.median(lat[:20]), statistics.median(lat[-20:])
-        print(f"scan receipt -> cmd latency median first {first:.1f} ms, last {last:.1f} ms")
-        assert last < max(3 * first, first + 50), "latency grows under overload"
+    assert len(lat) >= 40, f"only {len(lat)} latency records under overload"
+    first, last = statistics.median(lat[:20]), statistics.median(lat[-20:])
+    print(f"scan receipt -> cmd latency median first {first:.1f} ms, last {last:.1f} ms")
+    assert last < max(3 * first, first + 50), "latency grows under overload"
     assert procs["launch"].poll() is None, "a node died under overload"
     assert procs["infer"].poll() is None, "pas.infer died under overload"
