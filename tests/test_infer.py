@@ -100,7 +100,9 @@ def test_each_observation_answered_and_hidden_reset(model):
         pump(lc)
         outs.append(runner.hidden.clone())
     assert sorted({c.obs_seq for c in cap.cmds}) == [1, 2, 3]
-    # The same observation in a new episode starts from a zero hidden state again.
+    # The hidden state moves with every step (else the resets below would prove nothing)...
+    assert not torch.allclose(outs[2], outs[0]) and not torch.allclose(outs[1], outs[0])
+    # ...and the same observation in a new episode starts from a zero hidden state again.
     lc.publish(M.OBS_CHANNEL, obs_msg(4, episode=2, utime=1_250_000).encode())
     node.spin_once()
     pump(lc)
