@@ -28,3 +28,17 @@ def test_bench_rejects_bad_arguments():
                          capture_output=True, text=True)
     assert out.returncode == 2
     assert "--repeats" in out.stderr
+
+
+def test_bench_training_reports_the_warm_loop(tmp_path):
+    from pas.eval.bench import PIECES, run_training
+    res = run_training("quick", steps=1, threads=1,
+                       overrides=["model.channels=[4,4,8,8,4]", "ppo.num_envs=4",
+                                  "ppo.num_steps=8", "ppo.num_minibatches=2",
+                                  "ppo.update_epochs=1"])
+    assert res["train_frames_per_s"] > 0 and res["steps"] == 32 and res["updates"] == 1
+    assert set(res["share"]) >= {"inference", "simulation", "update", "other", *PIECES}
+    for key in ("cores", "torch_threads", "device", "preset", "warm_seconds",
+                "load_average_1min"):
+        assert key in res
+    assert res["torch_threads"] == 1 and res["preset"] == "quick"

@@ -26,6 +26,16 @@ random inputs), milliseconds:
   learn_gt_latents_ms            the frozen GT encoder over the rollout's 512 G_t (PaS targets)
                                  in 128-frame chunks; _one_batch_ms in one batch
   learn_norm_refresh_ms / _stride4_ms  the BatchNorm refresh over all 512 frames / over 128
+
+With ``--training [--preset quick|paper|NAME] [--steps N] [--threads K] [--set KEY=VALUE ...]``,
+instead: a short real training (``pas.learn.train``) of the preset (configs/quick.yaml;
+paper: configs/paper.yaml + configs/pas_vae.yaml; NAME: configs/NAME.yaml) with a GT-VAE of
+random weights written to a temporary folder and no validation inside the run, timed over the
+warm loop (every update but the first):
+  train_frames_per_s   env frames trained per second of wall time
+  share                wall-time shares: inference (acting), simulation, update and its pieces
+                       (pas_targets, gae, forward_loss, backward, optimizer_step, norm_refresh)
+  cores, torch_threads, device, preset, steps (warm frames), updates, load_average_1min
 """
 
 from __future__ import annotations
@@ -37,6 +47,7 @@ import platform
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -44,6 +55,7 @@ from pas import _core
 from pas.sim import orca
 from pas.config import EnvConfig
 from pas.sim.envs import core_params, make_buffers
+from pas.util import PasError
 
 
 def _median_rate(fn, work: float, repeats: int, clock=time.perf_counter) -> float:
@@ -183,6 +195,74 @@ def run_learning(quick: bool = False, repeats: int = 5) -> dict:
         torch.set_num_threads(threads)
 
 
+PRESETS = {"quick": ("quick.yaml",), "paper": ("paper.yaml", "pas_vae.yaml")}
+PIECES = ("pas_targets", "gae", "forward_loss", "backward", "optimizer_step", "norm_refresh")
+
+
+def training_config(preset: str, steps: int, threads: int | None, overrides=(),
+                    configs_dir: Path | None = None):
+    """The preset's config for a short timed training: total steps rounded up to at least two
+    updates, one validation episode at the end only, no checkpoint inside the run."""
+    from pas.config import load_config
+
+    configs_dir = configs_dir or Path(__file__).resolve().parents[3] / "configs"
+    files = [configs_dir / name for name in PRESETS.get(preset, (f"{preset}.yaml",))]
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        raise PasError(f"--preset {preset}: no {', '.join(missing)}")
+    cfg = load_config(files, list(overrides))
+    frames = cfg.ppo.num_envs * cfg.ppo.num_steps
+    updates = max(2, -(-int(steps) // frames))
+    sets = [f"ppo.total_steps={updates * frames}", "eval.val_episodes=1", "eval.num_envs=1",
+            f"train.val_interval={updates + 1}", f"train.checkpoint_interval={updates + 1}",
+            f"train.log_interval={updates + 1}", "train.keep_top=0"]
+    if threads is not None:
+        sets.append(f"train.torch_threads={threads}")
+    return load_config(files, [*overrides, *sets])
+
+
+def run_training(preset: str = "quick", steps: int = 5000, threads: int | None = None,
+                 overrides=(), device: str | None = None) -> dict:
+    """Times a short real training of `preset` (see the module docstring)."""
+    import contextlib
+    import tempfile
+
+    import torch
+
+    from pas.learn.models import GTVAE
+    from pas.learn.pretrain import save_gt_vae
+    from pas.learn.train import train
+
+    extra = [*overrides, *([f"train.device={device}"] if device else [])]
+    with tempfile.TemporaryDirectory(prefix="pas_bench_") as tmp:
+        gt_path = Path(tmp) / "gt_vae.pt"
+        cfg = training_config(preset, steps, threads, [*extra, f"ppo.gt_vae={gt_path}"])
+        torch.manual_seed(cfg.train.seed)
+        save_gt_vae(GTVAE(cfg.model.channels, cfg.model.latent_dim, grid_size=cfg.env.grid.size),
+                    gt_path)
+        marks = []
+
+        def on_update(update, global_step, timer, pieces):
+            marks.append((time.perf_counter(), global_step, dict(timer.total),
+                          dict(pieces.total)))
+
+        with contextlib.redirect_stdout(sys.stderr):
+            result = train(cfg, Path(tmp) / "run", on_update=on_update)
+    (t0, s0, phases0, pieces0), (t1, s1, phases1, pieces1) = marks[0], marks[-1]
+    wall = max(t1 - t0, 1e-9)
+    share = {p: (phases1.get(p, 0.0) - phases0.get(p, 0.0)) / wall
+             for p in ("inference", "simulation", "update")}
+    share.update({p: (pieces1.get(p, 0.0) - pieces0.get(p, 0.0)) / wall for p in PIECES})
+    share["other"] = 1.0 - sum(share[p] for p in ("inference", "simulation", "update"))
+    return {"train_frames_per_s": (s1 - s0) / wall, "share": share, "warm_seconds": wall,
+            "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+            "device": str(result.get("device", cfg.train.device)), "preset": preset,
+            "steps": s1 - s0, "updates": len(marks) - 1, "num_envs": cfg.ppo.num_envs,
+            "num_steps": cfg.ppo.num_steps, "num_minibatches": cfg.ppo.num_minibatches,
+            "grid_size": cfg.env.grid.size, "channels": list(cfg.model.channels),
+            "load_average_1min": os.getloadavg()[0]}
+
+
 def _python_orca(n: int):
     """The paper's 6-human crowd through pas.sim.orca, as a Python-RVO2 user would drive it."""
     sim = orca.Simulator(0.25, 10.0, 5, 5.0, 5.0, 0.46, 1.0)
@@ -208,9 +288,25 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer iterations (smoke test)")
     ap.add_argument("--learning", action="store_true",
                     help="also time the pieces of a quick-preset PPO update (torch, 1 thread)")
+    ap.add_argument("--training", action="store_true",
+                    help="time a short real training of --preset instead (see above)")
+    ap.add_argument("--preset", default="quick",
+                    help="quick, paper or the name of a file in configs/ (with --training)")
+    ap.add_argument("--steps", type=int, default=5000,
+                    help="env steps of the timed training, rounded up to >= 2 updates")
+    ap.add_argument("--threads", type=int, help="torch threads (default: the preset's)")
+    ap.add_argument("--device", choices=("auto", "cpu", "cuda"), help="train.device")
+    ap.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="config overrides of the timed training")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
+    if args.steps < 1:
+        ap.error("--steps must be >= 1")
+    if args.training:
+        res = run_training(args.preset, args.steps, args.threads, args.set, args.device)
+        print(json.dumps(res) if args.json else json.dumps(res, indent=2))
+        return 0
     res = run_all(args.quick, args.repeats)
     if args.learning:
         res.update(run_learning(args.quick, args.repeats))

@@ -196,14 +196,15 @@ def plot_curves(csv_path: Path, png_path: Path) -> None:
     atomic_write_bytes(png_path, buf.getvalue())
 
 
-def write_throughput(out: Path, timer: Timer, fps: float, global_step: int, device,
-                     cfg: Config) -> None:
+def write_throughput(out: Path, timer: Timer, pieces: Timer, fps: float, global_step: int,
+                     device, cfg: Config) -> None:
     total = sum(timer.total.values()) or 1.0
     throughput = {"frames_per_s": fps, "global_step": global_step, "device": str(device),
                   "torch_threads": torch.get_num_threads(), "num_envs": cfg.ppo.num_envs,
                   "num_steps": cfg.ppo.num_steps, "channels": list(cfg.model.channels),
                   "seconds": dict(timer.total),
-                  "share": {phase: secs / total for phase, secs in timer.total.items()}}
+                  "share": {phase: secs / total for phase, secs in timer.total.items()},
+                  "update_pieces_seconds": dict(pieces.total)}
     atomic_write_bytes(out / "throughput.json", json.dumps(throughput, indent=2).encode())
 
 
@@ -217,9 +218,11 @@ def log_scalars(writer, row: dict, global_step: int) -> None:
 # ---- the loop ---------------------------------------------------------------------------------
 
 
-def train(cfg: Config, out: Path, resume: bool = False) -> dict:
+def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
     """Trains (or, with `resume`, continues) the run in folder `out`. Returns the last
-    progress row and the best validation success."""
+    progress row, the best validation success and the phase times (``timer``; the update's
+    pieces in ``update_pieces``). `on_update(update, global_step, timer, pieces)`, when given,
+    is called after every update, before its validation (``pas.bench --training``)."""
     ppo, tc = cfg.ppo, cfg.train
     prepare_out_dir(out)
     torch.manual_seed(tc.seed)
@@ -238,6 +241,7 @@ def train(cfg: Config, out: Path, resume: bool = False) -> dict:
     N, T = ppo.num_envs, ppo.num_steps
     ckpt = load_checkpoint(out / "latest.pt", device) if resume else None
     timer = Timer(sync=device.type == "cuda", totals=ckpt.get("timer") if ckpt else None)
+    pieces = Timer(sync=device.type == "cuda")  # inside "update", this session only
     collector = RolloutCollector(cfg, device, timer)
     val_env = CrowdVectorEnv(largest_divisor(cfg.eval.val_episodes, cfg.eval.num_envs), cfg.env,
                              seed_base=cfg.eval.val_seed_base, copy=True)
@@ -245,7 +249,7 @@ def train(cfg: Config, out: Path, resume: bool = False) -> dict:
     storage = new_storage(cfg, model, device)
     generator = torch.Generator().manual_seed(tc.seed)  # shuffles the minibatches
     guard = NonFiniteGuard()
-    updater = PPOUpdate(model, optimizer, clip_groups, ppo, generator, guard)
+    updater = PPOUpdate(model, optimizer, clip_groups, ppo, generator, guard, timer=pieces)
     num_updates = math.ceil(ppo.total_steps / (N * T))
     update, global_step, wall_before = 0, 0, 0.0
     if ckpt is not None:
@@ -268,7 +272,7 @@ def train(cfg: Config, out: Path, resume: bool = False) -> dict:
         rollout = collector.collect(model, storage)
         global_step += N * T
         with timer("update"):
-            compute_advantages(model, storage, ppo)
+            compute_advantages(model, storage, ppo, timer=pieces)
             try:
                 stats = updater.run(storage)
             except NonFiniteAbort as abort:
@@ -276,6 +280,8 @@ def train(cfg: Config, out: Path, resume: bool = False) -> dict:
                 raise PasError(f"{abort} at update {update}: aborting (last good checkpoint: "
                                f"{out / 'latest.pt'})") from None
         update += 1
+        if on_update is not None:
+            on_update(update, global_step, timer, pieces)
 
         elapsed = time.perf_counter() - t_start
         fps = (global_step - steps_at_start) / max(elapsed, 1e-9)
@@ -313,13 +319,14 @@ def train(cfg: Config, out: Path, resume: bool = False) -> dict:
                        "collector": collector.state_dict()}
             if not checkpoints.save_latest(payload):  # cannot happen: every step is checked
                 bar.write("pas.train: non-finite weights, checkpoint not written")
-            write_throughput(out, timer, fps, global_step, device, cfg)
+            write_throughput(out, timer, pieces, fps, global_step, device, cfg)
             if validate:
                 plot_curves(progress.path, out / "curves.png")
     bar.close()
     writer.close()
     return {"row": row, "fps": fps, "global_step": global_step,
-            "best_val": checkpoints.best_val, "timer": dict(timer.total)}
+            "best_val": checkpoints.best_val, "timer": dict(timer.total),
+            "update_pieces": dict(pieces.total), "device": str(device)}
 
 
 def resume_from(ckpt: dict, model, optimizer, collector: RolloutCollector,

@@ -13,6 +13,7 @@ only: a collector may fill another storage meanwhile.
 from __future__ import annotations
 
 import collections
+import contextlib
 
 import torch
 
@@ -63,28 +64,41 @@ def make_optimizer(model, ppo: PPOConfig) -> tuple[torch.optim.Optimizer, list[l
                        [param for param in trained if id(param) not in encoder]]
 
 
+def _phase(timer, name: str):
+    """`timer`'s context for phase `name` (``pas.learn.train.Timer``), or nothing."""
+    return contextlib.nullcontext() if timer is None else timer(name)
+
+
 @torch.no_grad()
-def compute_advantages(model, storage: RolloutStorage, ppo: PPOConfig) -> None:
+def compute_advantages(model, storage: RolloutStorage, ppo: PPOConfig, timer=None) -> None:
     """GAE advantages (normalised over the rollout) and returns into `storage`; for the VAE
-    methods also the PaS targets: the frozen GT-VAE's mean latent of every stored G_t."""
-    adv, ret = compute_gae(storage.rewards, storage.values, storage.dones, storage.truncated,
-                           storage.final_values, storage.last_value, ppo.gamma, ppo.gae_lambda)
-    storage.advantages.copy_(normalize_advantages(adv))
-    storage.returns.copy_(ret)
+    methods also the PaS targets: the frozen GT-VAE's mean latent of every stored G_t.
+    `timer` (optional) gets the phases ``gae`` and ``pas_targets``."""
+    with _phase(timer, "gae"):
+        adv, ret = compute_gae(storage.rewards, storage.values, storage.dones,
+                               storage.truncated, storage.final_values, storage.last_value,
+                               ppo.gamma, ppo.gae_lambda)
+        storage.advantages.copy_(normalize_advantages(adv))
+        storage.returns.copy_(ret)
     if storage.gt_latent is not None:
-        T, N = storage.num_steps, storage.num_envs
-        gts = storage.gt.reshape(T * N, *storage.gt.shape[2:])
-        storage.gt_latent.copy_(torch.cat([model.gt_latent(grid_to_float(chunk))
-                                           for chunk in gts.split(TARGET_CHUNK)]).view(T, N, -1))
+        with _phase(timer, "pas_targets"):
+            T, N = storage.num_steps, storage.num_envs
+            gts = storage.gt.reshape(T * N, *storage.gt.shape[2:])
+            storage.gt_latent.copy_(torch.cat([model.gt_latent(grid_to_float(chunk))
+                                               for chunk in gts.split(TARGET_CHUNK)])
+                                    .view(T, N, -1))
 
 
 class PPOUpdate:
-    """The optimiser steps on one rollout. `generator` shuffles the minibatches."""
+    """The optimiser steps on one rollout. `generator` shuffles the minibatches; `timer`
+    (optional) gets the phases ``forward_loss``, ``backward`` (with the gradient clipping),
+    ``optimizer_step`` and ``norm_refresh``."""
 
     def __init__(self, model, optimizer, clip_groups: list[list], ppo: PPOConfig,
-                 generator: torch.Generator, guard: NonFiniteGuard):
+                 generator: torch.Generator, guard: NonFiniteGuard, timer=None):
         self.model, self.optimizer, self.clip_groups = model, optimizer, clip_groups
         self.ppo, self.generator, self.guard = ppo, generator, guard
+        self.timer = timer
         self.vae = model.gt_vae is not None
 
     def run(self, storage: RolloutStorage) -> dict:
@@ -102,7 +116,8 @@ class PPOUpdate:
                 for name, value in logged.items():
                     sums[name] += float(value.detach())
                     counts[name] += 1
-        self.refresh_norm_stats(storage)
+        with _phase(self.timer, "norm_refresh"):
+            self.refresh_norm_stats(storage)
         stats = {name: total / counts[name] for name, total in sums.items()}
         stats["grad_steps"] = counts["policy_loss"]
         return stats
@@ -139,20 +154,23 @@ class PPOUpdate:
     def step(self, batch: dict, run_encoder: bool) -> dict:
         """One optimiser step; a non-finite loss or gradient skips it (never touching the
         weights) and returns nothing to log."""
-        loss, logged = self.losses(batch, run_encoder)
-        self.optimizer.zero_grad(set_to_none=True)
-        ok = bool(torch.isfinite(loss))
+        with _phase(self.timer, "forward_loss"):
+            loss, logged = self.losses(batch, run_encoder)
+            self.optimizer.zero_grad(set_to_none=True)
+            ok = bool(torch.isfinite(loss))
         if ok:
-            loss.backward()
-            norms = [torch.nn.utils.clip_grad_norm_(group, self.ppo.max_grad_norm)
-                     for group in self.clip_groups]
-            ok = all(bool(torch.isfinite(norm)) for norm in norms)
+            with _phase(self.timer, "backward"):
+                loss.backward()
+                norms = [torch.nn.utils.clip_grad_norm_(group, self.ppo.max_grad_norm)
+                         for group in self.clip_groups]
+                ok = all(bool(torch.isfinite(norm)) for norm in norms)
         if not ok:
             self.optimizer.zero_grad(set_to_none=True)
             self.guard.bad()
             return {}
         self.guard.good()
-        self.optimizer.step()
+        with _phase(self.timer, "optimizer_step"):
+            self.optimizer.step()
         return logged
 
     @torch.no_grad()
