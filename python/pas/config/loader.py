@@ -171,8 +171,9 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError("env.scenario.min_start_goal_dist: must be < start_half_width * sqrt(2)")
     if cfg.env.laser.range_max <= cfg.env.laser.range_min:
         raise ConfigError("env.laser.range_max: must be > range_min")
-    if len(cfg.model.channels) != 5:
-        raise ConfigError("model.channels: the encoder has exactly 5 blocks")
+    if not 1 <= len(cfg.model.channels) <= 8:
+        raise ConfigError("model.channels: one entry per conv block, 1 to 8 (paper: 5 blocks "
+                          "for 100 cells; 4 for 50)")
     if cfg.ppo.num_envs % cfg.ppo.num_minibatches:
         raise ConfigError("ppo.num_minibatches: must divide ppo.num_envs (minibatches are whole "
                           "env sequences)")

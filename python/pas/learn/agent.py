@@ -25,6 +25,7 @@ import torch
 from pas.config import Config, ConfigError, load_config
 from pas.eval.episodes import run_episodes, success_summary
 from pas.learn.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
+from pas.learn.models.vae import GRID_SIZE
 from pas.learn.ppo.storage import grid_to_float
 
 __all__ = ["Agent", "AgentPolicy", "validation_scores", "largest_divisor", "build_agent",
@@ -62,6 +63,10 @@ def load_gt_vae_weights(gt_vae: GTVAE, path: str | Path) -> dict:
     if ch != gt_vae.channels or lat != gt_vae.latent_dim:
         raise ConfigError(f"{path}: GT-VAE has channels {ch} and latent {lat}, the config wants "
                           f"model.channels {gt_vae.channels} and latent {gt_vae.latent_dim}")
+    size = int(ckpt.get("grid_size", GRID_SIZE))  # checkpoints before the option: 100
+    if size != gt_vae.grid_size:
+        raise ConfigError(f"{path}: GT-VAE trained on {size} x {size} grids, the config wants "
+                          f"env.grid.size {gt_vae.grid_size} (pre-train one on this grid)")
     gt_vae.load_state_dict(ckpt["model"])
     gt_vae.eval()
     return ckpt
@@ -105,7 +110,7 @@ class Agent:
 
     @torch.no_grad()
     def decode(self, obs: dict) -> np.ndarray | None:
-        """The PaS estimate (N, 100, 100) in [0, 1]: latent mean through the frozen GT decoder.
+        """The PaS estimate (N, S, S) in [0, 1]: latent mean through the frozen GT decoder.
 
         None for methods without a VAE encoder.
         """

@@ -12,7 +12,7 @@
    ``gt_vae.pt`` written atomically, TensorBoard scalars, ``reconstructions.png`` (rows of input |
    reconstruction). At the end: test loss, ``metrics.json``, the resolved ``config.yaml``.
 
-``gt_vae.pt`` (a dict: model state, channels, latent_dim, epoch, val_loss) is what
+``gt_vae.pt`` (a dict: model state, channels, latent_dim, grid_size, epoch, val_loss) is what
 ``ppo.gt_vae`` points the VAE methods at; the channels must match the policy config's.
 """
 
@@ -136,7 +136,7 @@ def save_weights(state: dict, path: Path, what: str, key: str, **meta) -> None:
 
 def save_gt_vae(model: GTVAE, path: Path, **meta) -> None:
     save_weights(model.state_dict(), path, "GT-VAE", "model", channels=list(model.channels),
-                 latent_dim=model.latent_dim, **meta)
+                 latent_dim=model.latent_dim, grid_size=model.grid_size, **meta)
 
 
 def prepare_run(cfg: Config, out: Path, prog: str) -> torch.device:
@@ -177,7 +177,8 @@ def main(argv=None) -> int:
     print(f"pas.pretrain: collected {', '.join(f'{k} {len(v)}' for k, v in data.items())} "
           f"frames in {time.perf_counter() - t0:.1f} s")
 
-    model = GTVAE(cfg.model.channels, cfg.model.latent_dim).to(device)
+    model = GTVAE(cfg.model.channels, cfg.model.latent_dim,
+                  grid_size=cfg.env.grid.size).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=pc.learning_rate,
                                  weight_decay=pc.weight_decay)
     from torch.utils.tensorboard import SummaryWriter

@@ -57,12 +57,16 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
     check_method(cfg)
     m = cfg.model
     c_in = input_channels(cfg)
-    if m.encoder == "vae":
-        encoder = PaSEncoder(c_in, m.channels, m.latent_dim)
-        gt_vae = GTVAE(m.channels, m.latent_dim)
-    else:
-        encoder = CNNFeatureExtractor(c_in, m.channels, m.latent_dim)
-        gt_vae = None
+    size = cfg.env.grid.size
+    try:
+        if m.encoder == "vae":
+            encoder = PaSEncoder(c_in, m.channels, m.latent_dim, grid_size=size)
+            gt_vae = GTVAE(m.channels, m.latent_dim, grid_size=size)
+        else:
+            encoder = CNNFeatureExtractor(c_in, m.channels, m.latent_dim, grid_size=size)
+            gt_vae = None
+    except ValueError as e:  # the geometry rule of pas.learn.models.vae
+        raise ConfigError(f"env.grid.size {size}, model.channels {list(m.channels)}: {e}") from None
     return RecurrentActorCritic(encoder, state_dim(cfg), state_embed=m.state_embed,
                                 rnn_input=m.rnn_input, rnn_hidden=m.rnn_hidden,
                                 actor_hidden=m.actor_hidden, critic_hidden=m.critic_hidden,

@@ -16,7 +16,11 @@ Initialisation as upstream: orthogonal weights (gain sqrt 2) and zero biases on 
 transposed conv and linear layer, except the mu / log-variance heads and BatchNorm (PyTorch
 defaults).
 
-Grids go in as float values in [0, 1] (G_t in {0, 1}, O_t in {0, 0.5, 1}), shape (N, C, 100, 100).
+Grids go in as float values in [0, 1] (G_t in {0, 1}, O_t in {0, 0.5, 1}), shape (N, C, S, S)
+with S = ``grid_size`` (``cfg.env.grid.size``; 100 in the paper). Geometry rule: the encoder has
+one block per entry of the channels and the flatten takes whatever side the blocks leave
+(``conv_out_size``): 100 cells with 5 blocks and 50 cells (0.2 m over the same 10 m) with 4
+blocks both end at 3 x 3, so the linear layers keep their sizes; the decoder mirrors the sizes.
 """
 
 from __future__ import annotations
@@ -29,9 +33,9 @@ from torch import nn
 from torch.nn import functional as F
 
 __all__ = ["init_orthogonal", "conv_blocks", "GaussianEncoder", "Decoder", "GTVAE",
-           "gaussian_kl", "elbo_loss", "conv_out_size", "GRID_SIZE"]
+           "gaussian_kl", "elbo_loss", "conv_out_size", "flat_side", "GRID_SIZE"]
 
-GRID_SIZE = 100
+GRID_SIZE = 100  # the paper's cells per side (0.1 m over 10 m); cfg.env.grid.size overrides
 _HIDDEN = 256  # the Linear after the flatten (upstream)
 
 
@@ -65,18 +69,29 @@ def conv_blocks(in_channels: int, channels: Sequence[int]) -> nn.Sequential:
     return nn.Sequential(*layers).to(memory_format=torch.channels_last)
 
 
+def flat_side(grid_size: int, blocks: int) -> int:
+    """The side left by `blocks` conv blocks on a `grid_size` grid; refuses a grid the blocks
+    shrink to nothing (fewer channels entries fit a smaller grid)."""
+    side = conv_out_size(grid_size, blocks)
+    if side < 1:
+        raise ValueError(f"{blocks} conv blocks leave nothing of a {grid_size} x {grid_size} "
+                         f"grid: give model.channels fewer entries (50 cells: 4 blocks)")
+    return side
+
+
 class GaussianEncoder(nn.Module):
     """Conv trunk + Linear 256 + Gaussian heads: the GT-VAE encoder (1 input channel) and the
     PaS encoder (4 input channels). ``forward`` returns (mu, logvar), each (N, latent_dim)."""
 
     def __init__(self, in_channels: int, channels: Sequence[int] = (32, 64, 128, 64, 32),
-                 latent_dim: int = 128):
+                 latent_dim: int = 128, grid_size: int = GRID_SIZE):
         super().__init__()
         self.in_channels = int(in_channels)
         self.channels = tuple(int(c) for c in channels)
         self.latent_dim = int(latent_dim)
+        self.grid_size = int(grid_size)
         self.trunk = conv_blocks(in_channels, channels)
-        flat = channels[-1] * conv_out_size(GRID_SIZE, len(channels)) ** 2
+        flat = channels[-1] * flat_side(self.grid_size, len(channels)) ** 2
         self.fc = init_orthogonal(nn.Linear(flat, _HIDDEN))
         self.mu = nn.Linear(_HIDDEN, latent_dim)       # PyTorch default init (upstream)
         self.var = nn.Linear(_HIDDEN, latent_dim)      # PyTorch default init (upstream)
@@ -90,13 +105,14 @@ class GaussianEncoder(nn.Module):
 
 
 class Decoder(nn.Module):
-    """Latent (N, latent_dim) -> grid estimate (N, 1, 100, 100) in (0, 1)."""
+    """Latent (N, latent_dim) -> grid estimate (N, 1, S, S) in (0, 1), S = `grid_size`."""
 
-    def __init__(self, channels: Sequence[int] = (32, 64, 128, 64, 32), latent_dim: int = 128):
+    def __init__(self, channels: Sequence[int] = (32, 64, 128, 64, 32), latent_dim: int = 128,
+                 grid_size: int = GRID_SIZE):
         super().__init__()
         c = list(channels)
         self.c_last = c[-1]
-        self.side = conv_out_size(GRID_SIZE, len(c))
+        self.side = flat_side(grid_size, len(c))
         self.fc = init_orthogonal(nn.Linear(latent_dim, c[-1] * self.side ** 2))
         self.bn0 = nn.BatchNorm2d(c[-1])
         layers: list[nn.Module] = []
@@ -105,13 +121,13 @@ class Decoder(nn.Module):
         for i in range(len(rev) - 1):
             # Stride-2 transposed convs double the size; add one where the encoder floored
             # (12 -> 25 for the 100-cell grid).
-            target = _encoder_sizes(GRID_SIZE, len(c))[-(i + 2)]
+            target = _encoder_sizes(grid_size, len(c))[-(i + 2)]
             pad = target - 2 * size
             layers += [init_orthogonal(nn.ConvTranspose2d(rev[i], rev[i + 1], 4, 2, 1,
                                                           output_padding=pad)),
                        nn.ReLU(), nn.BatchNorm2d(rev[i + 1])]
             size = target
-        target = GRID_SIZE
+        target = grid_size
         layers += [init_orthogonal(nn.ConvTranspose2d(rev[-1], 1, 4, 2, 1,
                                                       output_padding=target - 2 * size)),
                    nn.Sigmoid()]
@@ -131,18 +147,20 @@ def _encoder_sizes(size: int, blocks: int) -> list[int]:
 
 
 class GTVAE(nn.Module):
-    """The ground-truth VAE: G_t (N, 1, 100, 100) -> (reconstruction, mu, logvar).
+    """The ground-truth VAE: G_t (N, 1, S, S) -> (reconstruction, mu, logvar), S = `grid_size`.
 
     ``forward`` samples z = mu + sigma * eps in training mode and uses z = mu in eval mode
     (upstream always sampled; ours: the mean whenever the model is evaluated or frozen).
     """
 
-    def __init__(self, channels: Sequence[int] = (32, 64, 128, 64, 32), latent_dim: int = 128):
+    def __init__(self, channels: Sequence[int] = (32, 64, 128, 64, 32), latent_dim: int = 128,
+                 grid_size: int = GRID_SIZE):
         super().__init__()
         self.channels = tuple(int(c) for c in channels)
         self.latent_dim = int(latent_dim)
-        self.encoder = GaussianEncoder(1, channels, latent_dim)
-        self.decoder = Decoder(channels, latent_dim)
+        self.grid_size = int(grid_size)
+        self.encoder = GaussianEncoder(1, channels, latent_dim, grid_size)
+        self.decoder = Decoder(channels, latent_dim, grid_size)
 
     def forward(self, g: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         mu, logvar = self.encoder(g)
