@@ -34,7 +34,9 @@ random weights written to a temporary folder and no validation inside the run, t
 warm loop (every update but the first):
   train_frames_per_s   env frames trained per second of wall time
   share                wall-time shares: inference (acting), simulation, update and its pieces
-                       (pas_targets, gae, forward_loss, backward, optimizer_step, norm_refresh)
+                       (pas_targets, gae, forward_loss, backward, optimizer_step, norm_refresh);
+                       with --async-collect acting overlaps the update (shares sum past 1) and
+                       wait_actor is the learner's wait for the actor thread
   cores, torch_threads, device, preset, steps (warm frames), updates, load_average_1min
 """
 
@@ -222,7 +224,7 @@ def training_config(preset: str, steps: int, threads: int | None, overrides=(),
 
 
 def run_training(preset: str = "quick", steps: int = 5000, threads: int | None = None,
-                 overrides=(), device: str | None = None) -> dict:
+                 overrides=(), device: str | None = None, async_collect: bool = False) -> dict:
     """Times a short real training of `preset` (see the module docstring)."""
     import contextlib
     import tempfile
@@ -247,19 +249,22 @@ def run_training(preset: str = "quick", steps: int = 5000, threads: int | None =
                           dict(pieces.total)))
 
         with contextlib.redirect_stdout(sys.stderr):
-            result = train(cfg, Path(tmp) / "run", on_update=on_update)
+            result = train(cfg, Path(tmp) / "run", on_update=on_update,
+                           async_collect=async_collect)
     (t0, s0, phases0, pieces0), (t1, s1, phases1, pieces1) = marks[0], marks[-1]
     wall = max(t1 - t0, 1e-9)
     share = {p: (phases1.get(p, 0.0) - phases0.get(p, 0.0)) / wall
-             for p in ("inference", "simulation", "update")}
+             for p in ("inference", "simulation", "update", "wait_actor")}
     share.update({p: (pieces1.get(p, 0.0) - pieces0.get(p, 0.0)) / wall for p in PIECES})
-    share["other"] = 1.0 - sum(share[p] for p in ("inference", "simulation", "update"))
+    share["other"] = 1.0 - sum(share[p] for p in ("inference", "simulation", "update",
+                                                  "wait_actor"))
     return {"train_frames_per_s": (s1 - s0) / wall, "share": share, "warm_seconds": wall,
             "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
             "device": str(result.get("device", cfg.train.device)), "preset": preset,
             "steps": s1 - s0, "updates": len(marks) - 1, "num_envs": cfg.ppo.num_envs,
             "num_steps": cfg.ppo.num_steps, "num_minibatches": cfg.ppo.num_minibatches,
             "grid_size": cfg.env.grid.size, "channels": list(cfg.model.channels),
+            "async_collect": async_collect,
             "load_average_1min": os.getloadavg()[0]}
 
 
@@ -298,13 +303,16 @@ def main(argv=None) -> int:
     ap.add_argument("--device", choices=("auto", "cpu", "cuda"), help="train.device")
     ap.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                     help="config overrides of the timed training")
+    ap.add_argument("--async-collect", action="store_true",
+                    help="the timed training collects in an actor thread (pas.train's flag)")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     if args.steps < 1:
         ap.error("--steps must be >= 1")
     if args.training:
-        res = run_training(args.preset, args.steps, args.threads, args.set, args.device)
+        res = run_training(args.preset, args.steps, args.threads, args.set, args.device,
+                           args.async_collect)
         print(json.dumps(res) if args.json else json.dumps(res, indent=2))
         return 0
     res = run_all(args.quick, args.repeats)

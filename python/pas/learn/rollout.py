@@ -76,7 +76,7 @@ class RolloutCollector:
             with self._phase("inference"):
                 reward_sum += float(np.sum(reward))
                 self._record(model, storage, step, obs, reward, term, trunc, info, actions)
-        with self._phase("update"):
+        with self._phase("inference"):
             storage.last_value.copy_(model.value(
                 grid_to_float(self.grids()), torch.as_tensor(self.obs["state"],
                                                              device=self.device),

@@ -65,6 +65,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--total-steps", type=int, help="override ppo.total_steps")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/latest.pt")
     parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
+    parser.add_argument("--async-collect", action="store_true",
+                        help="collect the next rollout in an actor thread during each update "
+                        "(both cores, policy lag of one update; resume continues, not exactly)")
     parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. ppo.learning_rate=3e-4")
     return parser.parse_args(argv)
@@ -218,11 +221,14 @@ def log_scalars(writer, row: dict, global_step: int) -> None:
 # ---- the loop ---------------------------------------------------------------------------------
 
 
-def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
+def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
+          async_collect: bool = False) -> dict:
     """Trains (or, with `resume`, continues) the run in folder `out`. Returns the last
     progress row, the best validation success and the phase times (``timer``; the update's
     pieces in ``update_pieces``). `on_update(update, global_step, timer, pieces)`, when given,
-    is called after every update, before its validation (``pas.bench --training``)."""
+    is called after every update, before its validation (``pas.bench --training``).
+    `async_collect`: an actor thread collects the next rollout during each update
+    (``pas.learn.actor``: policy lag of one update; a resumed run continues, not exactly)."""
     ppo, tc = cfg.ppo, cfg.train
     prepare_out_dir(out)
     torch.manual_seed(tc.seed)
@@ -258,6 +264,8 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
         print(f"pas.train: resumed {out} at update {update}, step {global_step}")
     else:  # BatchNorm statistics of the very first observations
         model.refresh_norm_stats(grid_to_float(collector.grids()), reset=True)
+    background = start_background(cfg, collector, model, device, resume) if async_collect \
+        else None
     checkpoints = RunCheckpoints(out, tc.keep_top, ckpt)
     progress = ProgressLog(out / "progress.csv", update if resume else None)
     from torch.utils.tensorboard import SummaryWriter
@@ -269,7 +277,13 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
     t_start, steps_at_start, fps, row = time.perf_counter(), global_step, 0.0, {}
     while update < num_updates:
         lr = set_learning_rate(optimizer, ppo, update, num_updates)
-        rollout = collector.collect(model, storage)
+        if background is None:
+            rollout = collector.collect(model, storage)
+        else:  # rollout `update`, acted with the weights before the last update
+            with timer("wait_actor"):
+                storage, rollout = background.wait()
+            if update + 1 < num_updates:
+                background.start(model)
         global_step += N * T
         with timer("update"):
             compute_advantages(model, storage, ppo, timer=pieces)
@@ -277,6 +291,8 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
                 stats = updater.run(storage)
             except NonFiniteAbort as abort:
                 bar.close()
+                if background is not None:
+                    background.finish()
                 raise PasError(f"{abort} at update {update}: aborting (last good checkpoint: "
                                f"{out / 'latest.pt'})") from None
         update += 1
@@ -298,9 +314,8 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
             with timer("validation"):
                 val = validation_scores(agent, val_env, cfg.eval.val_episodes,
                                         cfg.eval.val_seed_base)
-            row.update(val_success_rate=val["success_rate"],
-                       val_collision_rate=val["collision_rate"],
-                       val_timeout_rate=val["timeout_rate"], val_return=val["return"])
+            row.update({f"val_{k}": val[k] for k in ("success_rate", "collision_rate",
+                                                     "timeout_rate", "return")})
             for name, value in val.items():
                 writer.add_scalar(f"val/{name}", value, global_step)
             checkpoints.validated(model.state_dict(), update, global_step, val)
@@ -311,12 +326,11 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
             log_scalars(writer, row, global_step)
             progress.append(row)
         if update % tc.checkpoint_interval == 0 or validate:
-            payload = {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                       "update": update, "global_step": global_step,
-                       "nonfinite_total": guard.total, "nonfinite_in_a_row": guard.in_a_row,
-                       "wall_time": wall_before + time.perf_counter() - t_start,
-                       "timer": dict(timer.total), "rng": rng_state(generator),
-                       "collector": collector.state_dict()}
+            if background is not None:
+                background.finish()  # the collector's state at the end of the next rollout
+            payload = latest_payload(model, optimizer, update, global_step, guard,
+                                     wall_before + time.perf_counter() - t_start, timer,
+                                     generator, collector)
             if not checkpoints.save_latest(payload):  # cannot happen: every step is checked
                 bar.write("pas.train: non-finite weights, checkpoint not written")
             write_throughput(out, timer, pieces, fps, global_step, device, cfg)
@@ -327,6 +341,34 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None) -> dict:
     return {"row": row, "fps": fps, "global_step": global_step,
             "best_val": checkpoints.best_val, "timer": dict(timer.total),
             "update_pieces": dict(pieces.total), "device": str(device)}
+
+
+def latest_payload(model, optimizer, update: int, global_step: int, guard: NonFiniteGuard,
+                   wall_time: float, timer: Timer, generator: torch.Generator,
+                   collector: RolloutCollector) -> dict:
+    """What latest.pt holds: everything an exact resume needs."""
+    return {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+            "update": update, "global_step": global_step,
+            "nonfinite_total": guard.total, "nonfinite_in_a_row": guard.in_a_row,
+            "wall_time": wall_time, "timer": dict(timer.total), "rng": rng_state(generator),
+            "collector": collector.state_dict()}
+
+
+def start_background(cfg: Config, collector: RolloutCollector, model, device, resume: bool):
+    """The actor thread of ``async_collect`` with an actor model and a second storage, started
+    on the first rollout."""
+    from pas.learn.actor import BackgroundCollector
+    from pas.learn.models import build_model
+
+    if resume:
+        print("pas.train: async collection: the resumed run continues from the envs' episodes "
+              "in flight but not exactly as the uninterrupted one (the rollout collected "
+              "during the last update before the checkpoint is not trained on)", file=sys.stderr)
+    actor = build_model(cfg).to(device)
+    background = BackgroundCollector(collector, actor, (new_storage(cfg, model, device),
+                                                        new_storage(cfg, model, device)))
+    background.start(model)
+    return background
 
 
 def resume_from(ckpt: dict, model, optimizer, collector: RolloutCollector,
@@ -361,7 +403,7 @@ def progress_postfix(row: dict, fps: float) -> dict:
 def main(argv=None) -> int:
     args = parse_args(argv)
     cfg, resume = run_config(args)
-    result = train(cfg, Path(args.out), resume)
+    result = train(cfg, Path(args.out), resume, async_collect=args.async_collect)
     total = sum(result["timer"].values()) or 1.0
     print(f"pas.train: {result['global_step']} steps, {result['fps']:.0f} frames/s; time share "
           + ", ".join(f"{phase} {secs / total:.0%}"
