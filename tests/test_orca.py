@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -286,4 +287,8 @@ def test_memory_stays_flat_over_many_resets():
     for _ in range(20000):
         episode()
     growth_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
-    assert growth_kb < 1024, f"peak RSS grew by {growth_kb} kB over 20000 resets"
+    # Under AddressSanitizer (scripts/sanitize.sh) freed memory sits in ASan's quarantine, so
+    # RSS grows without a leak; there the episodes run for ASan's checks and LSan's ctest run
+    # covers leaks.
+    if os.environ.get("PAS_EXPECT_ASAN") != "1":
+        assert growth_kb < 1024, f"peak RSS grew by {growth_kb} kB over 20000 resets"

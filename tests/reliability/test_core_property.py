@@ -435,9 +435,12 @@ def test_memory_stays_flat_over_1e5_resets():
 def test_reset_failing_in_a_worker_thread_raises_instead_of_aborting_regression():
     """An episode reset that throws on a worker thread (here: a robot start that cannot be
     sampled for seed 1) used to call std::terminate and kill the interpreter."""
+    import os
     import subprocess
     import sys
     import textwrap
+
+    import pas
 
     code = textwrap.dedent("""
         import math
@@ -451,7 +454,12 @@ def test_reset_failing_in_a_worker_thread_raises_instead_of_aborting_regression(
         except RuntimeError as e:
             print("refused:", e)
     """)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    # The child imports the same pas as this process (scripts/sanitize.sh: the ASan build in
+    # build-asan/py, whose files are symlinks, so the path is not resolved).
+    here = os.path.dirname(os.path.dirname(os.path.abspath(pas.__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env=env)
     assert r.returncode == 0, f"aborted (rc {r.returncode}): {r.stderr[-500:]}"
     assert "refused: could not sample a robot start" in r.stdout
 
