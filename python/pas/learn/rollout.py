@@ -43,6 +43,9 @@ class RolloutCollector:
         self.gaussian = cfg.model.encoder == "vae"
         self.seed_base = cfg.train.train_seed_base
         self.timer = timer
+        # the frozen GT-VAE's PaS target of every G_t computed as it is stored (the actor thread
+        # of async collection) instead of in compute_advantages
+        self.targets_while_acting = False
         self.envs = CrowdVectorEnv(self.num_envs, cfg.env, seed_base=self.seed_base, copy=False)
         self.obs, _ = self.envs.reset(seed=self.seed_base)
         self.hidden = torch.zeros(self.num_envs, cfg.model.rnn_hidden, device=device)
@@ -96,6 +99,8 @@ class RolloutCollector:
         storage.state[step].copy_(state)
         if self.gaussian:
             storage.gt[step].copy_(torch.as_tensor(self.obs["gt"][:, -1:], device=self.device))
+            if self.targets_while_acting:
+                storage.gt_latent[step].copy_(model.gt_latent(grid_to_float(storage.gt[step])))
         storage.hidden[step].copy_(self.hidden)
         storage.episode_start[step].copy_(self.episode_start)
         acted = model.step(grid_to_float(grid_codes), state, self.hidden, self.episode_start)

@@ -286,7 +286,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
                 background.start(model)
         global_step += N * T
         with timer("update"):
-            compute_advantages(model, storage, ppo, timer=pieces)
+            compute_advantages(model, storage, ppo, timer=pieces, targets=background is None)
             try:
                 stats = updater.run(storage)
             except NonFiniteAbort as abort:
@@ -365,6 +365,7 @@ def start_background(cfg: Config, collector: RolloutCollector, model, device, re
               "in flight but not exactly as the uninterrupted one (the rollout collected "
               "during the last update before the checkpoint is not trained on)", file=sys.stderr)
     actor = build_model(cfg).to(device)
+    collector.targets_while_acting = True  # the PaS targets on the actor's core
     background = BackgroundCollector(collector, actor, (new_storage(cfg, model, device),
                                                         new_storage(cfg, model, device)))
     background.start(model)

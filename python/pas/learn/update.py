@@ -70,17 +70,19 @@ def _phase(timer, name: str):
 
 
 @torch.no_grad()
-def compute_advantages(model, storage: RolloutStorage, ppo: PPOConfig, timer=None) -> None:
+def compute_advantages(model, storage: RolloutStorage, ppo: PPOConfig, timer=None,
+                       targets: bool = True) -> None:
     """GAE advantages (normalised over the rollout) and returns into `storage`; for the VAE
-    methods also the PaS targets: the frozen GT-VAE's mean latent of every stored G_t.
-    `timer` (optional) gets the phases ``gae`` and ``pas_targets``."""
+    methods also the PaS targets: the frozen GT-VAE's mean latent of every stored G_t (not with
+    `targets` false: the collector computed them while acting). `timer` (optional) gets the
+    phases ``gae`` and ``pas_targets``."""
     with _phase(timer, "gae"):
         adv, ret = compute_gae(storage.rewards, storage.values, storage.dones,
                                storage.truncated, storage.final_values, storage.last_value,
                                ppo.gamma, ppo.gae_lambda)
         storage.advantages.copy_(normalize_advantages(adv))
         storage.returns.copy_(ret)
-    if storage.gt_latent is not None:
+    if storage.gt_latent is not None and targets:
         with _phase(timer, "pas_targets"):
             T, N = storage.num_steps, storage.num_envs
             gts = storage.gt.reshape(T * N, *storage.gt.shape[2:])

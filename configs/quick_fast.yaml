@@ -1,0 +1,37 @@
+# The quick PaS-VAE preset on the cheaper frame (issue 24): the same method, losses and env as
+# configs/quick.yaml, with the encoder on a quarter of the pixels and larger rollouts.
+#   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_fast \
+#       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"
+#   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast
+#   python -m pas.bench --training --preset quick_fast --json     # its frames/s here
+# Not yet shown to learn as well as configs/quick.yaml at 1M steps: validate before adopting.
+method: pas-vae
+model:
+  encoder: vae
+  grid_input: obs
+  sequence: true
+  channels: [8, 16, 32, 16]       # 4 blocks: 50 -> 25 -> 12 -> 6 -> 3, the 3 x 3 of 100 with 5
+env:
+  grid:
+    size: 50                      # 0.2 m cells over the paper's 10 m: a quarter of the pixels
+    resolution: 0.2
+ppo:
+  gt_vae: runs/gt_vae_fast/gt_vae.pt   # pre-trained on the same 50 x 50 grid (checked)
+  total_steps: 1000000
+  num_envs: 32                    # 32 x 32 = 1024 frames per update
+  num_steps: 32
+  num_minibatches: 4              # 8 envs x 32 steps = 256 frames per gradient step
+  learning_rate: 3.0e-4
+  anneal_lr: true
+  anneal_knee_frac: 0.75
+  anneal_knee_lr: 3.0e-5
+  gamma: 0.995
+  clip_vloss: false
+  encoder_epochs: 1
+  norm_refresh_stride: 4
+  pas_coef: 0.1
+train:
+  torch_threads: 1
+  val_interval: 15                # ~15k steps between validations, as configs/quick.yaml
+  checkpoint_interval: 5
+  keep_top: 12
