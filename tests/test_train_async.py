@@ -2,9 +2,10 @@
 
 The update sees exactly the frames the envs were given and returned (recorded at the env), each
 rollout was acted with the weights from before the previous update (policy lag of one), and a
-resumed async run says that it does not continue exactly."""
+run stopped after a checkpoint and resumed ends with the uninterrupted run's weights."""
 
 import copy
+import threading
 
 import pytest
 import torch
@@ -96,12 +97,30 @@ def test_each_rollout_was_acted_with_the_weights_before_the_previous_update(reco
             assert not torch.allclose(other["logprob"], read["logprobs"], atol=1e-4)
 
 
-def test_an_async_resume_says_it_is_not_exact(tmp_path, capsys):
+class Stop(Exception):
+    pass
+
+
+def test_an_async_run_killed_after_a_checkpoint_resumes_exactly(tmp_path):
     cfg = load_config(["configs/quick.yaml"], [*TINY, f"ppo.gt_vae={tmp_path / 'gt.pt'}",
-                                               "ppo.total_steps=64"])
+                                               "ppo.total_steps=160"])  # 5 updates
     save_gt_vae(GTVAE(cfg.model.channels, cfg.model.latent_dim), tmp_path / "gt.pt")
-    train(cfg, tmp_path / "run", async_collect=True)
-    resumed = load_config([tmp_path / "run" / "config.yaml"], ["ppo.total_steps=96"])
-    result = train(resumed, tmp_path / "run", resume=True, async_collect=True)
-    assert result["global_step"] == 96
-    assert "not exactly" in capsys.readouterr().err
+    train(cfg, tmp_path / "whole", async_collect=True)
+
+    def stop_at_3(update, *_):
+        if update == 3:  # latest.pt holds update 2 and the rollout collected during it
+            raise Stop
+
+    with pytest.raises(Stop):
+        train(cfg, tmp_path / "cut", on_update=stop_at_3, async_collect=True)
+    for thread in threading.enumerate():  # the actor of the stopped run
+        if thread.name == "pas-actor":
+            thread.join()
+    assert torch.load(tmp_path / "cut" / "latest.pt", weights_only=True)["update"] == 2
+    resumed = load_config([tmp_path / "cut" / "config.yaml"])
+    train(resumed, tmp_path / "cut", resume=True, async_collect=True)
+    whole = torch.load(tmp_path / "whole" / "latest.pt", weights_only=True)["model"]
+    cut = torch.load(tmp_path / "cut" / "latest.pt", weights_only=True)["model"]
+    assert whole.keys() == cut.keys()
+    for name in whole:
+        assert torch.equal(whole[name], cut[name]), name

@@ -13,6 +13,10 @@ log-probabilities and values, the GAE the stored values; the GRU states and epis
 the collector's, carried across rollouts as in the synchronous loop. The learner never touches
 the global torch RNG (minibatches are shuffled by their own generator), so the actor's samples
 and the run do not depend on how the threads interleave.
+
+Resume is exact as in the synchronous loop: a checkpoint waits for the rollout in flight and
+stores it (``state_dict``) with the collector's state after it; the resumed run trains on it
+first.
 """
 
 from __future__ import annotations
@@ -61,11 +65,9 @@ class BackgroundCollector:
         self.sync_weights(model)
         storage = self.storages[self.next]
         self.next = 1 - self.next
-        threads = torch.get_num_threads()
-
         def work():
             try:
-                torch.set_num_threads(threads)
+                torch.set_num_threads(1)  # one core per side
                 self.done = (storage, self.collector.collect(self.actor, storage))
             except BaseException as error:  # handed to the learner in wait()
                 self.error = error
@@ -81,6 +83,22 @@ class BackgroundCollector:
         if self.error is not None:
             error, self.error = self.error, None
             raise error
+
+    def state_dict(self) -> dict | None:
+        """The rollout collected and not yet handed over (after ``finish``), or None."""
+        if self.thread is not None:
+            raise RuntimeError("a rollout is in flight: finish() first")
+        if self.done is None:
+            return None
+        storage, result = self.done
+        return {"storage": storage.state_dict(), "result": dict(result)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Takes a rollout of ``state_dict`` as the one collected: the next ``wait`` hands it
+        over, as it would have in the run the checkpoint was taken from."""
+        storage = self.storages[0]
+        storage.load_state_dict(state["storage"])
+        self.done, self.next = (storage, dict(state["result"])), 1
 
     def wait(self) -> tuple[RolloutStorage, dict]:
         """The rollout collected: its storage and ``collect``'s result."""

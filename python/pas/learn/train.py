@@ -67,7 +67,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
     parser.add_argument("--async-collect", action="store_true",
                         help="collect the next rollout in an actor thread during each update "
-                        "(both cores, policy lag of one update; resume continues, not exactly)")
+                        "(both cores, policy lag of one update; pass it again with --resume)")
     parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. ppo.learning_rate=3e-4")
     return parser.parse_args(argv)
@@ -228,7 +228,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
     pieces in ``update_pieces``). `on_update(update, global_step, timer, pieces)`, when given,
     is called after every update, before its validation (``pas.bench --training``).
     `async_collect`: an actor thread collects the next rollout during each update
-    (``pas.learn.actor``: policy lag of one update; a resumed run continues, not exactly)."""
+    (``pas.learn.actor``: policy lag of one update; resume stays exact)."""
     ppo, tc = cfg.ppo, cfg.train
     prepare_out_dir(out)
     torch.manual_seed(tc.seed)
@@ -264,8 +264,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
         print(f"pas.train: resumed {out} at update {update}, step {global_step}")
     else:  # BatchNorm statistics of the very first observations
         model.refresh_norm_stats(grid_to_float(collector.grids()), reset=True)
-    background = start_background(cfg, collector, model, device, resume) if async_collect \
-        else None
+    background = make_background(cfg, collector, model, device, ckpt, async_collect)
     checkpoints = RunCheckpoints(out, tc.keep_top, ckpt)
     progress = ProgressLog(out / "progress.csv", update if resume else None)
     from torch.utils.tensorboard import SummaryWriter
@@ -330,7 +329,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
                 background.finish()  # the collector's state at the end of the next rollout
             payload = latest_payload(model, optimizer, update, global_step, guard,
                                      wall_before + time.perf_counter() - t_start, timer,
-                                     generator, collector)
+                                     generator, collector, background)
             if not checkpoints.save_latest(payload):  # cannot happen: every step is checked
                 bar.write("pas.train: non-finite weights, checkpoint not written")
             write_throughput(out, timer, pieces, fps, global_step, device, cfg)
@@ -345,30 +344,51 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
 
 def latest_payload(model, optimizer, update: int, global_step: int, guard: NonFiniteGuard,
                    wall_time: float, timer: Timer, generator: torch.Generator,
-                   collector: RolloutCollector) -> dict:
-    """What latest.pt holds: everything an exact resume needs."""
-    return {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-            "update": update, "global_step": global_step,
-            "nonfinite_total": guard.total, "nonfinite_in_a_row": guard.in_a_row,
-            "wall_time": wall_time, "timer": dict(timer.total), "rng": rng_state(generator),
-            "collector": collector.state_dict()}
+                   collector: RolloutCollector, background=None) -> dict:
+    """What latest.pt holds: everything an exact resume needs (with async collection also the
+    rollout collected during the last update, not yet trained on)."""
+    payload = {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+               "update": update, "global_step": global_step,
+               "nonfinite_total": guard.total, "nonfinite_in_a_row": guard.in_a_row,
+               "wall_time": wall_time, "timer": dict(timer.total), "rng": rng_state(generator),
+               "collector": collector.state_dict()}
+    pending = background.state_dict() if background is not None else None
+    if pending is not None:
+        payload["pending_rollout"] = pending
+    return payload
 
 
-def start_background(cfg: Config, collector: RolloutCollector, model, device, resume: bool):
+def make_background(cfg: Config, collector: RolloutCollector, model, device,
+                    ckpt: dict | None, async_collect: bool):
     """The actor thread of ``async_collect`` with an actor model and a second storage, started
-    on the first rollout."""
+    on the first rollout, or holding the rollout of `ckpt` not yet trained on; None for the
+    synchronous loop."""
     from pas.learn.actor import BackgroundCollector
     from pas.learn.models import build_model
 
-    if resume:
-        print("pas.train: async collection: the resumed run continues from the envs' episodes "
-              "in flight but not exactly as the uninterrupted one (the rollout collected "
-              "during the last update before the checkpoint is not trained on)", file=sys.stderr)
-    actor = build_model(cfg).to(device)
+    if not async_collect:
+        if ckpt is not None and "pending_rollout" in ckpt:
+            print("pas.train: latest.pt was written with --async-collect: without it the "
+                  "resumed run drops the rollout collected for the next update and continues, "
+                  "not exactly", file=sys.stderr)
+        return None
+    if torch.get_num_threads() != 1:  # two sides with a pool each oversubscribe the cores
+        print(f"pas.train: async collection runs one torch thread per side (actor, learner), "
+              f"not {torch.get_num_threads()}", file=sys.stderr)
+        torch.set_num_threads(1)
+    with torch.random.fork_rng(devices=[]):  # its random init must not move the run's RNG
+        actor = build_model(cfg).to(device)
     collector.targets_while_acting = True  # the PaS targets on the actor's core
     background = BackgroundCollector(collector, actor, (new_storage(cfg, model, device),
                                                         new_storage(cfg, model, device)))
-    background.start(model)
+    background.sync_weights(model)
+    if ckpt is not None and "pending_rollout" in ckpt:
+        background.load_state_dict(ckpt["pending_rollout"])
+    else:
+        if ckpt is not None:
+            print("pas.train: async collection resumed from a checkpoint of a synchronous run: "
+                  "it continues, not exactly as either run would have", file=sys.stderr)
+        background.start(model)
     return background
 
 

@@ -57,6 +57,15 @@ class RolloutStorage:
         self.returns = torch.zeros((T, N), **z)
         self.last_value = torch.zeros(N, **z)  # V of the observation after the last step
 
+    def state_dict(self) -> dict:
+        """Every tensor (CPU copies): a filled rollout not yet trained on, for latest.pt."""
+        return {name: tensor.cpu().clone() for name, tensor in vars(self).items()
+                if isinstance(tensor, torch.Tensor)}
+
+    def load_state_dict(self, state: dict) -> None:
+        for name, tensor in state.items():
+            getattr(self, name).copy_(tensor)
+
     def minibatches(self, num_minibatches: int, generator: Optional[torch.Generator] = None,
                     skip: tuple = ()) -> Iterator[dict]:
         """Shuffled env indices split into `num_minibatches` groups; each yields the whole
