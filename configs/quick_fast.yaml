@@ -2,7 +2,7 @@
 # configs/quick.yaml, with the encoder on a quarter of the pixels and larger rollouts.
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_fast \
 #       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"
-#   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast
+#   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast --async-collect
 #   python -m pas.bench --training --preset quick_fast --json     # its frames/s here
 # Not yet shown to learn as well as configs/quick.yaml at 1M steps: validate before adopting.
 method: pas-vae
@@ -20,7 +20,8 @@ ppo:
   total_steps: 1000000
   num_envs: 32                    # 32 x 32 = 1024 frames per update
   num_steps: 32
-  num_minibatches: 4              # 8 envs x 32 steps = 256 frames per gradient step
+  num_minibatches: 2              # 16 envs x 32 steps = 512 frames per gradient step: the GRU
+                                  # epochs over 256-frame minibatches cost as much as the encoder's
   learning_rate: 3.0e-4
   anneal_lr: true
   anneal_knee_frac: 0.75
