@@ -15,15 +15,23 @@ heartbeat_channel: PAS_HEARTBEAT        # heartbeat_t in (logged, never trusted 
 map_frame: map                          # fixed frame of pose, goal and grid (AMCL's map)
 base_frame: base_link                   # robot body; pose = TF map -> base_link
 
-# ---- policy input (must match the exported model's metadata; pas.infer refuses mismatches) ----
-kinematics: unicycle                    # unicycle (v, omega) or holonomic (vx, vy)
-time_step: 0.25                         # observation period = policy control period [s]
-grid_frames: 4                          # T_O, frames in the stack
-grid_size: 100                          # cells per side
-grid_resolution: 0.1                    # [m per cell]
-grid_fov_radius: 3.0                    # cells beyond this range are unknown [m]
-grid_num_beams: 1440                    # the grid builder's beams; incoming scans are resampled
-grid_range_max: 25.0                    # [m]
+# ---- policy input ---------------------------------------------------------------------------------
+# The driver builds the grid the policy was trained on: with `model` set (the launch files pass
+# the same file as pas.infer's --model), kinematics, time step, frames, grid size, resolution and
+# field of view and the laser layout come from the model's metadata (metadata.json inside the
+# TorchScript archive, written by pas.export). A parameter below that is set (uncommented, or
+# given by a launch file) must then agree with the model, else pas_driver refuses to start with
+# one line naming each mismatch. Without `model`, the values are these defaults (DriverParams)
+# and only pas.infer checks them (it refuses mismatching observations and logs why).
+model: ""                               # TorchScript policy file written by python -m pas.export
+# kinematics: unicycle                  # unicycle (v, omega) or holonomic (vx, vy)
+# time_step: 0.25                       # observation period = policy control period [s]
+# grid_frames: 4                        # T_O, frames in the stack
+# grid_size: 100                        # cells per side (e.g. 50 for a 0.2 m preset)
+# grid_resolution: 0.1                  # [m per cell] (e.g. 0.2)
+# grid_fov_radius: 3.0                  # cells beyond this range are unknown [m]
+# grid_num_beams: 1440                  # the grid builder's beams; incoming scans are resampled
+# grid_range_max: 25.0                  # [m]
 
 # ---- people -------------------------------------------------------------------------------------
 person_radius: 0.3                      # disk painted per detection [m] (Turtlebot humans: 0.3)

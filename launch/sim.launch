@@ -4,7 +4,10 @@
 
        roslaunch launch/sim.launch model:=$PWD/policy.ts kinematics:=holonomic
 
-     kinematics must be the model's (pas.infer refuses a mismatch and the robot stays still). -->
+     The driver takes its grid, time step and kinematics from the model; kinematics must be the
+     model's (it also sets up the fake robot): pas_driver refuses a mismatch at start-up, and
+     roslaunch stops (the driver is required). Without model (with_infer:=false), the driver
+     uses the defaults of launch/driver_params.yaml. -->
 <launch>
   <arg name="model" default="" doc="TorchScript policy written by python -m pas.export"/>
   <arg name="with_infer" default="true" doc="start pas.infer here (false: start it yourself)"/>
@@ -40,6 +43,7 @@
   <node pkg="pas_ros" type="pas_driver" name="pas_driver" output="screen" required="true">
     <rosparam command="load" file="$(dirname)/driver_params.yaml"/>
     <param name="lcm_url" value="tcpq://127.0.0.1:$(arg lcm_port)"/>
+    <param name="model" value="$(arg model)"/>
     <param name="kinematics" value="$(arg kinematics)"/>
     <param name="max_linear_speed" value="$(arg max_linear_speed)"/>
     <param name="max_linear_accel" value="$(arg max_linear_accel)"/>

@@ -20,6 +20,7 @@
   <node pkg="pas_ros" type="pas_driver" name="pas_driver" output="screen" required="true">
     <rosparam command="load" file="$(dirname)/driver_params.yaml"/>
     <param name="lcm_url" value="tcpq://127.0.0.1:$(arg lcm_port)"/>
+    <param name="model" value="$(arg model)"/>
     <param name="kinematics" value="unicycle"/>
     <param name="latency_log" value="$(arg latency_log)"/>
     <remap from="cmd_vel" to="$(arg cmd_vel)"/>

@@ -2,7 +2,8 @@
 # found):
 #
 #   pas_deploy        pure code, no ROS: safety gate, scan -> grid stack conversion, laser-cluster
-#                     person detector, guarded LCM decoders (core + generated pas_lcm headers)
+#                     person detector, guarded LCM decoders (core + generated pas_lcm headers),
+#                     the policy file's geometry (model_metadata)
 #   pas_deploy_tests  GoogleTest suite of pas_deploy (when GTest is found)
 #   pas_driver        ROS 1 driver node      } when roscpp, tf2_ros, sensor_msgs, geometry_msgs and
 #   pas_fake_robot    ROS 1 fake robot node  } nav_msgs are found with pkg-config
@@ -16,6 +17,7 @@ add_library(pas_deploy STATIC
   src/scan_conversion.cc
   src/cluster_detector.cc
   src/lcm_guard.cc
+  src/model_metadata.cc
 )
 target_include_directories(pas_deploy PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(pas_deploy PUBLIC pas_core pas_lcm_cpp)
@@ -28,6 +30,7 @@ if(GTest_FOUND AND PAS_BUILD_TESTS)
     tests/scan_conversion_test.cc
     tests/cluster_detector_test.cc
     tests/lcm_guard_test.cc
+    tests/model_metadata_test.cc
   )
   target_link_libraries(pas_deploy_tests PRIVATE pas_deploy GTest::gtest GTest::gtest_main)
   include(GoogleTest)

@@ -53,6 +53,15 @@ DriverParams DriverParams::from_ros(const ros::NodeHandle& pnh) {
   pnh.param("grid_fov_radius", p.grid.fov_radius, p.grid.fov_radius);
   pnh.param("grid_num_beams", p.laser.num_beams, p.laser.num_beams);
   pnh.param("grid_range_max", p.laser.range_max, p.laser.range_max);
+  pnh.param("model", p.model, p.model);
+  if (!p.model.empty()) {
+    // The policy input comes from the model; a parameter that is set must agree with it.
+    std::vector<std::string> given;
+    for (const char* k : {"kinematics", "time_step", "grid_frames", "grid_size", "grid_resolution",
+                          "grid_fov_radius", "grid_num_beams", "grid_range_max"})
+      if (pnh.hasParam(k)) given.push_back(k);
+    p.take_model_geometry(read_model_geometry(p.model), given);
+  }
   pnh.param("person_radius", p.person_radius, p.person_radius);
   pnh.param("builtin_detector", p.builtin_detector, p.builtin_detector);
   pnh.param("detections_timeout", p.detections_timeout, p.detections_timeout);
@@ -102,6 +111,70 @@ void DriverParams::validate() const {
   req(std::isfinite(max_goal_distance) && max_goal_distance > 0, "max_goal_distance > 0");
 }
 
+namespace {
+
+std::string num(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
+}
+
+}  // namespace
+
+void DriverParams::take_model_geometry(const ModelGeometry& g,
+                                       const std::vector<std::string>& given) {
+  if (g.heading_aligned)
+    throw std::invalid_argument("model " + model + " was trained on heading-aligned grids; "
+                                "pas_driver builds map-axis-aligned grids only");
+  if (g.rows != g.cols)
+    throw std::invalid_argument("model " + model + " has a " + std::to_string(g.rows) + " x " +
+                                std::to_string(g.cols) + " grid; pas_driver builds square grids");
+  const std::string kin = gate.unicycle ? "unicycle" : "holonomic";
+  // (parameter, the driver's value, the model's value, equal?)
+  struct Row {
+    const char* key;
+    std::string mine, model;
+    bool same;
+  };
+  const Row rows[] = {
+      {"kinematics", kin, g.kinematics, kin == g.kinematics},
+      {"time_step", num(time_step), num(g.time_step), std::fabs(time_step - g.time_step) < 1e-6},
+      {"grid_frames", num(grid_frames), num(g.frames), grid_frames == g.frames},
+      {"grid_size", num(grid.size), num(g.rows), grid.size == g.rows},
+      {"grid_resolution", num(grid.resolution), num(g.resolution),
+       std::fabs(grid.resolution - g.resolution) < 1e-9},
+      {"grid_fov_radius", num(grid.fov_radius), num(g.fov_radius),
+       std::fabs(grid.fov_radius - g.fov_radius) < 1e-9},
+      {"grid_num_beams", num(laser.num_beams), num(g.num_beams), laser.num_beams == g.num_beams},
+      {"grid_range_max", num(laser.range_max), num(g.range_max),
+       std::fabs(laser.range_max - g.range_max) < 1e-9},
+  };
+  std::string bad;
+  for (const Row& r : rows) {
+    const bool set = std::find(given.begin(), given.end(), r.key) != given.end();
+    if (set && !r.same)
+      bad += std::string(bad.empty() ? "" : ", ") + r.key + " " + r.mine + " (driver) vs " +
+             r.model + " (model)";
+  }
+  if (!bad.empty())
+    throw std::invalid_argument("model " + model + " (" + g.method + ", " + g.kinematics +
+                                ", grid " + num(g.frames) + " x " + num(g.rows) + " x " +
+                                num(g.cols) + " at " + num(g.resolution) +
+                                " m) does not match the driver's parameters: " + bad +
+                                "; unset them to take the model's, or export a policy for them");
+  gate.unicycle = g.kinematics == "unicycle";
+  time_step = g.time_step;
+  grid_frames = g.frames;
+  grid.size = g.rows;
+  grid.resolution = g.resolution;
+  grid.fov_radius = g.fov_radius;
+  grid.heading_aligned = false;
+  laser.num_beams = g.num_beams;
+  laser.fov = g.laser_fov;
+  laser.range_min = g.range_min;
+  laser.range_max = g.range_max;
+}
+
 // ---- set-up --------------------------------------------------------------------------------------
 
 Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
@@ -142,6 +215,14 @@ Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
   ROS_INFO("pas_driver: %s, lcm %s, limits v %.2f m/s w %.2f rad/s, watchdog %.0f ms",
            p_.gate.unicycle ? "unicycle" : "holonomic", p_.lcm_url.c_str(),
            p_.gate.max_linear_speed, p_.gate.max_angular_speed, p_.gate.command_timeout * 1e3);
+  if (p_.model.empty())
+    ROS_WARN("pas_driver: no model parameter: grid %d x %d x %d at %g m from the parameters, "
+             "not checked against the policy (pas.infer refuses mismatching observations)",
+             p_.grid_frames, p_.grid.size, p_.grid.size, p_.grid.resolution);
+  else
+    ROS_INFO("pas_driver: grid %d x %d x %d at %g m, time step %g s, from %s",
+             p_.grid_frames, p_.grid.size, p_.grid.size, p_.grid.resolution, p_.time_step,
+             p_.model.c_str());
 }
 
 Driver::~Driver() {

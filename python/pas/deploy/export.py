@@ -17,7 +17,9 @@ the env's limits, which ``pas.infer`` applies (``action_to_command``) exactly as
 Metadata (``metadata.json`` inside the archive, so that the sha256 covers it) records the grid
 shape and frames, the state layout, the kinematics and limits, the control period, the config
 hash and the parity result. It can be read without ``torch.jit.load`` (``read_metadata``), which
-``pas.infer`` does only after the sha256 matched: a crafted TorchScript file can run code.
+``pas.infer`` does only after the sha256 matched: a crafted TorchScript file can run code. It is
+stored uncompressed (checked here), so that pas_driver reads the grid geometry from the same file
+at start-up (cpp/ros/src/model_metadata.cc) and builds the grid the policy was trained on.
 
 Parity: the exported module and the eager ``Agent.act(..., deterministic=True)`` are run side by
 side, each carrying its own recurrent state, over observations recorded from the simulator
@@ -327,6 +329,10 @@ def _write(scripted, meta: dict, out: Path) -> dict:
     buf = io.BytesIO()
     torch.jit.save(scripted, buf, _extra_files={METADATA_NAME: json.dumps(meta, indent=1)})
     data = buf.getvalue()
+    with zipfile.ZipFile(io.BytesIO(data)) as z:  # pas_driver reads it without inflating
+        info = [i for i in z.infolist() if i.filename.endswith("/extra/" + METADATA_NAME)]
+        if len(info) != 1 or info[0].compress_type != zipfile.ZIP_STORED:
+            raise RuntimeError(f"torch.jit.save did not store {METADATA_NAME} uncompressed")
     digest = hashlib.sha256(data).hexdigest()
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out, data)

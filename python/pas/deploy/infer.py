@@ -10,7 +10,9 @@ first calls are slow) while the heartbeat says "warming up"; then "ready".
 
 Running: every received message goes through the guarded decoder (``pas.lcm_msgs``); hostile or
 mismatched messages (grid shape, resolution, control period or kinematics other than the model's)
-are counted and dropped, never raised. Only the newest observation is answered: observations that
+are counted and dropped, never raised; an observation whose geometry is not the model's is also
+logged, the first at once and then at most every 5 s with the count, as one stderr line with both
+geometries (the driver checks the same at its start-up when given the model file). Only the newest observation is answered: observations that
 arrived while the policy was busy are counted as skipped, never queued. The recurrent state is kept
 between observations and reset when the episode id changes or the driver restarted (seq or utime
 went backwards). The answer is published at once and then repeated with a new seq at
@@ -44,6 +46,7 @@ from pas.deploy.export import ModelFileError, verify_model_file
 __all__ = ["PolicyRunner", "action_to_command", "InferenceNode", "main"]
 
 STATE_STARTING, STATE_WARMING, STATE_READY, STATE_ERROR = 0, 1, 2, 3
+MISMATCH_LOG_PERIOD = 5.0  # [s] between log lines about observations that do not fit the model
 
 
 def _now_us() -> int:
@@ -147,6 +150,19 @@ class PolicyRunner:
             return "mismatch_grid"
         return ""
 
+    def geometry(self) -> str:
+        """The model's input, as ``describe`` writes an observation's."""
+        kin = "unicycle" if self.kin_code == M.KIN_UNICYCLE else "holonomic"
+        return (f"grid {self.frames} x {self.rows} x {self.cols} at {self.resolution:g} m, "
+                f"time step {self.time_step:g} s, {kin}")
+
+    @staticmethod
+    def describe(obs) -> str:
+        kin = {M.KIN_UNICYCLE: "unicycle", M.KIN_HOLONOMIC: "holonomic"}.get(
+            obs.kinematics, f"kinematics {obs.kinematics}")
+        return (f"grid {obs.num_frames} x {obs.rows} x {obs.cols} at {obs.resolution:g} m, "
+                f"time step {obs.time_step:g} s, {kin}")
+
     def state_vector(self, obs) -> np.ndarray:
         s = [obs.x - obs.goal_x, obs.y - obs.goal_y, obs.vx, obs.vy]
         if self.kinematics == "unicycle":
@@ -189,6 +205,8 @@ class InferenceNode:
         self._next_hb = 0.0
         self._last_pub = -math.inf
         self._sha = bytes.fromhex(runner.sha256)
+        self._last_mismatch_log = -math.inf
+        self.mismatch_log: list[str] = []
         lc.subscribe(M.OBS_CHANNEL, self._on_observation)
 
     # -- LCM callback: guarded decode only, never raises ------------------------------------------
@@ -204,10 +222,26 @@ class InferenceNode:
         reason = self.runner.matches(obs)
         if reason:
             self.rejects.add(reason)
+            self._log_mismatch(obs)
             return
         if self.pending is not None:
             self.skipped += 1
         self.pending = (obs, time.monotonic())
+
+    def _log_mismatch(self, obs) -> None:
+        """One line at the first observation that does not fit the model, then at most every
+        MISMATCH_LOG_PERIOD s with the count: the robot stays still, and the log says why."""
+        now = time.monotonic()
+        if now - self._last_mismatch_log < MISMATCH_LOG_PERIOD:
+            return
+        self._last_mismatch_log = now
+        n = self.rejects.by_reason.get("mismatch_grid", 0) + \
+            self.rejects.by_reason.get("mismatch_kinematics", 0)
+        line = (f"pas.infer: observation refused ({n} so far): the driver sends "
+                f"{self.runner.describe(obs)}; the model was trained on "
+                f"{self.runner.geometry()} (set the driver's model parameter to this model)")
+        self.mismatch_log.append(line)
+        print(line, file=sys.stderr, flush=True)
 
     # -- publishing ---------------------------------------------------------------------------------
     def heartbeat(self) -> None:
@@ -289,7 +323,7 @@ class InferenceNode:
         self.heartbeat()
         self._next_hb = time.monotonic() + self.heartbeat_period
         if self.verbose:
-            print(f"pas.infer: ready ({self.runner.meta['method']}, {self.runner.kinematics}, "
+            print(f"pas.infer: ready ({self.runner.meta['method']}, {self.runner.geometry()}, "
                   f"sha256 {self.runner.sha256[:12]}...)", flush=True)
         while self.running and time.monotonic() < end:
             self.spin_once()

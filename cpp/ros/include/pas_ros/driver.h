@@ -32,6 +32,7 @@
 #include "pas_ros/cluster_detector.h"
 #include "pas_ros/command_gate.h"
 #include "pas_ros/lcm_guard.h"
+#include "pas_ros/model_metadata.h"
 #include "pas_ros/scan_conversion.h"
 
 namespace pas_ros {
@@ -60,9 +61,13 @@ struct DriverParams {
   double goal_tolerance = 0.3;      // goal reached within this distance [m]
   double max_goal_distance = 30.0;  // farther goals are rejected [m]
   std::string latency_log;          // CSV of per-observation latencies ("" = none)
+  std::string model;                // the policy file: its metadata sets the policy input
 
   static DriverParams from_ros(const ros::NodeHandle& pnh);  // the one parameter block
   void validate() const;
+  // Kinematics, time step, grid and laser layout from the model; each parameter named in
+  // `given` must already agree, else std::invalid_argument with one line naming every mismatch.
+  void take_model_geometry(const ModelGeometry& g, const std::vector<std::string>& given);
 };
 
 class Driver {

@@ -1,0 +1,110 @@
+// The policy file's geometry: the stored zip member is found and its JSON read; damaged,
+// compressed or incomplete files are refused with a reason. (tests/test_deploy_geometry.py reads
+// real files written by pas.export through pas_driver.)
+#include "pas_ros/model_metadata.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace {
+
+void put16(std::string& b, std::uint16_t v) {
+  b += static_cast<char>(v & 0xff);
+  b += static_cast<char>(v >> 8);
+}
+void put32(std::string& b, std::uint32_t v) {
+  put16(b, static_cast<std::uint16_t>(v & 0xffff));
+  put16(b, static_cast<std::uint16_t>(v >> 16));
+}
+
+struct Member {
+  std::string name, data;
+  std::uint16_t method = 0;
+};
+
+// A zip like torch.jit.save's: local headers + data, central directory, end record.
+std::string make_zip(const std::vector<Member>& members) {
+  std::string b, cd;
+  for (const Member& m : members) {
+    const std::uint32_t off = static_cast<std::uint32_t>(b.size());
+    put32(b, 0x04034b50u);
+    put16(b, 20); put16(b, 0); put16(b, m.method); put16(b, 0); put16(b, 0);
+    put32(b, 0); put32(b, m.data.size()); put32(b, m.data.size());
+    put16(b, m.name.size()); put16(b, 0);
+    b += m.name + m.data;
+    put32(cd, 0x02014b50u);
+    put16(cd, 20); put16(cd, 20); put16(cd, 0); put16(cd, m.method); put16(cd, 0); put16(cd, 0);
+    put32(cd, 0); put32(cd, m.data.size()); put32(cd, m.data.size());
+    put16(cd, m.name.size()); put16(cd, 0); put16(cd, 0); put16(cd, 0); put16(cd, 0);
+    put32(cd, 0); put32(cd, off);
+    cd += m.name;
+  }
+  const std::uint32_t cd_off = static_cast<std::uint32_t>(b.size());
+  b += cd;
+  put32(b, 0x06054b50u);
+  put16(b, 0); put16(b, 0); put16(b, members.size()); put16(b, members.size());
+  put32(b, cd.size()); put32(b, cd_off); put16(b, 0);
+  return b;
+}
+
+const char* kMeta = R"({
+ "format": "pas-policy", "format_version": 1, "method": "obs-fe", "kinematics": "holonomic",
+ "grid": {"frames": 4, "rows": 50, "cols": 50, "resolution": 0.2, "fov_radius": 3.0,
+          "heading_aligned": false, "dtype": "uint8", "codes": "0 free, \"1\" unknown\n"},
+ "state": {"layout": ["x - goal_x [m]", "y"], "dim": 4},
+ "limits": {"time_step": 0.25, "robot_max_speed": 2.0},
+ "laser": {"num_beams": 720, "fov": 6.283185307179586, "range_min": 0.0, "range_max": 25.0},
+ "parity": {"max_abs_diff": 0.0, "nan": NaN}, "source_checkpoint": null
+})";
+
+}  // namespace
+
+TEST(ModelMetadata, ReadsTheStoredMemberAndTheGeometry) {
+  const std::string zip = make_zip({{"archive/extra/metadata.json", kMeta},
+                                    {"archive/data.pkl", "xyz"}});
+  const std::string json = pas_ros::zip_stored_member(zip, "/extra/metadata.json");
+  EXPECT_EQ(json, kMeta);
+  const pas_ros::ModelGeometry g = pas_ros::parse_model_geometry(json);
+  EXPECT_EQ(g.method, "obs-fe");
+  EXPECT_EQ(g.kinematics, "holonomic");
+  EXPECT_EQ(g.frames, 4);
+  EXPECT_EQ(g.rows, 50);
+  EXPECT_EQ(g.cols, 50);
+  EXPECT_DOUBLE_EQ(g.resolution, 0.2);
+  EXPECT_DOUBLE_EQ(g.fov_radius, 3.0);
+  EXPECT_FALSE(g.heading_aligned);
+  EXPECT_DOUBLE_EQ(g.time_step, 0.25);
+  EXPECT_EQ(g.num_beams, 720);
+  EXPECT_DOUBLE_EQ(g.range_max, 25.0);
+}
+
+TEST(ModelMetadata, RefusesDamagedCompressedAndIncompleteFiles) {
+  auto refused = [](const std::string& zip, const std::string& why) {
+    try {
+      pas_ros::parse_model_geometry(pas_ros::zip_stored_member(zip, "/extra/metadata.json"));
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << "accepted; expected: " << why;
+  };
+  const std::string good = make_zip({{"archive/extra/metadata.json", kMeta}});
+  refused("", "not a zip");
+  refused(std::string(100, 'x'), "no end of central directory");
+  refused(good.substr(0, good.size() - 30), "no end of central directory");
+  refused(make_zip({{"archive/data.pkl", "x"}}), "no /extra/metadata.json");
+  refused(make_zip({{"archive/extra/metadata.json", kMeta, 8}}), "compressed");
+  std::string no_rows = kMeta;
+  no_rows.replace(no_rows.find("\"rows\": 50,"), 11, "");
+  refused(make_zip({{"archive/extra/metadata.json", no_rows}}), "no grid.rows");
+  std::string half = kMeta;
+  refused(make_zip({{"archive/extra/metadata.json", half.substr(0, 200)}}), "metadata.json");
+  std::string res = kMeta;
+  res.replace(res.find("0.2,"), 3, "\"x\"");
+  refused(make_zip({{"archive/extra/metadata.json", res}}), "grid.resolution is not");
+  EXPECT_THROW(pas_ros::read_model_geometry("/nonexistent/policy.ts"), std::runtime_error);
+}
