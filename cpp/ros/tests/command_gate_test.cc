@@ -57,14 +57,21 @@ TEST(CommandGate, ZeroWithinTimeoutThenZerosForHoldThenSilence) {
   EXPECT_DOUBLE_EQ(o->vx, 0.4);
   EXPECT_DOUBLE_EQ(o->wz, 0.2);
   // Last command at 0.01 s: by 0.01 + command_timeout + one 50 ms tick the output is zero.
+  // After the hold the output goes silent and stays silent (watched until 2.5 s).
   double first_zero = -1;
   int zeros = 0;
-  for (double t = 0.05; t < 2.0; t += 0.05) {
+  bool silent = false;
+  for (double t = 0.05; t < 2.5; t += 0.05) {
     auto out = g.output(t, true);
+    if (silent) {
+      EXPECT_FALSE(out) << "output again at t = " << t << " s after the silence";
+      continue;
+    }
     if (!out) {
+      silent = true;
       EXPECT_GT(first_zero, 0);
       EXPECT_GT(t - first_zero, 0.99);
-      break;
+      continue;
     }
     if (out->vx == 0 && out->wz == 0) {
       if (first_zero < 0) first_zero = t;
@@ -73,6 +80,7 @@ TEST(CommandGate, ZeroWithinTimeoutThenZerosForHoldThenSilence) {
       EXPECT_LE(t - 0.01, g.params().command_timeout + 1e-9);
     }
   }
+  EXPECT_TRUE(silent) << "the zeros never stopped";
   EXPECT_LE(first_zero - 0.01, 0.25);
   EXPECT_GE(zeros, 20);  // >= 10 Hz for 1 s at a 20 Hz tick
 }
