@@ -42,3 +42,17 @@ def test_bench_training_reports_the_warm_loop(tmp_path):
                 "load_average_1min"):
         assert key in res
     assert res["torch_threads"] == 1 and res["preset"] == "quick"
+    bound = res["lower_bound"]
+    assert bound["mflop_per_frame"] > 0 and bound["frames_per_s"] > 0
+
+
+def test_flop_lower_bound_counts_the_encoder_passes():
+    """The bound's FLOPs per frame grow with every epoch that re-runs the encoder."""
+    from pas.eval.bench import flop_lower_bound, training_config
+    small = ["model.channels=[4,4,8,8,4]", "ppo.gt_vae=unused.pt"]
+    one = flop_lower_bound(training_config("quick", 1, 1, [*small, "ppo.encoder_epochs=1"]),
+                           batch=8, repeats=1)
+    every = flop_lower_bound(training_config("quick", 1, 1, [*small, "ppo.encoder_epochs=0"]),
+                             batch=8, repeats=1)
+    assert every["mflop_per_frame"] > 3 * one["mflop_per_frame"] / 2
+    assert every["frames_per_s"] < one["frames_per_s"]

@@ -265,7 +265,61 @@ def run_training(preset: str = "quick", steps: int = 5000, threads: int | None =
             "num_steps": cfg.ppo.num_steps, "num_minibatches": cfg.ppo.num_minibatches,
             "grid_size": cfg.env.grid.size, "channels": list(cfg.model.channels),
             "async_collect": async_collect,
-            "load_average_1min": os.getloadavg()[0]}
+            "load_average_1min": os.getloadavg()[0],
+            "lower_bound": flop_lower_bound(cfg)}
+
+
+def flop_lower_bound(cfg, batch: int = 256, repeats: int = 3) -> dict:
+    """A lower bound on the time per trained frame of `cfg`: the encoder convolutions every
+    frame needs (acting, the frozen GT-VAE's PaS target, the epochs that re-run the encoder,
+    the BatchNorm refresh), counted by torch's FlopCounterMode, at the encoder's own measured
+    forward + backward throughput on one thread (batch `batch`), spread over every core. The
+    GRU, the heads and the simulation are left out, so a real loop can only be slower."""
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from pas.learn.models import build_model
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        model = build_model(cfg)
+        size = cfg.env.grid.size
+        grid = torch.rand(batch, model.in_channels, size, size)
+        gt = torch.rand(batch, 1, size, size)
+
+        def fwd_bwd():
+            mean, logvar = model.encoder(grid)  # (features, None) for the plain CNN
+            (mean.sum() + (logvar.sum() if logvar is not None else 0)).backward()
+
+        def timed_fwd_bwd() -> float:
+            t0 = time.perf_counter()
+            fwd_bwd()
+            return time.perf_counter() - t0
+
+        with FlopCounterMode(display=False) as counter, torch.no_grad():
+            model.encoder(grid)
+        forward = counter.get_total_flops() / batch
+        with FlopCounterMode(display=False) as counter:
+            fwd_bwd()
+        forward_backward = counter.get_total_flops() / batch
+        target = 0.0
+        if model.gt_vae is not None:
+            with FlopCounterMode(display=False) as counter, torch.no_grad():
+                model.gt_vae.encoder(gt)
+            target = counter.get_total_flops() / batch
+        timed_fwd_bwd()  # warm-up
+        seconds = min(timed_fwd_bwd() for _ in range(repeats))  # the best: a bound
+    finally:
+        torch.set_num_threads(threads)
+    ppo = cfg.ppo
+    encoder_epochs = ppo.update_epochs if ppo.encoder_epochs == 0 else ppo.encoder_epochs
+    per_frame = (forward * (1 + 1 / ppo.norm_refresh_stride) + target
+                 + forward_backward * encoder_epochs)
+    gflops = forward_backward * batch / seconds / 1e9
+    cores = os.cpu_count() or 1
+    return {"mflop_per_frame": per_frame / 1e6, "encoder_gflops_1thread": gflops,
+            "cores": cores, "frames_per_s": cores * gflops * 1e9 / per_frame}
 
 
 def _python_orca(n: int):
