@@ -2,15 +2,11 @@
 
 import csv
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 
-import pas
 from pas.learn.select import candidates, select
 from pas.learn.checkpoints import TopCheckpoints, top_name
 from pas.util import PasError
@@ -44,31 +40,64 @@ def test_top_keeps_the_k_best_and_the_later_on_a_tie(tmp_path):
     assert not TopCheckpoints(tmp_path / "none", 0).offer(1.0, _payload(1, 1.0))
 
 
+# A 480-step run learns nothing (every real success rate is 0.0), so the validation and selection
+# scores are scripted: the real evaluation runs, then its success rate is replaced by a distinct
+# value, so that "the best" is one checkpoint and neither the first nor the latest.
+VAL_SCORES = [0.25, 0.75, 0.5, 0.0]        # training validations at steps 120, 240, 360, 480
+SELECT_SCORES = {240: 0.5, 360: 0.75, 480: 0.25}  # pas.select's re-scoring: step 360 wins
+
+
+def _scripted(real, scores):
+    def score(agent, env, episodes, seed_base):
+        out = dict(real(agent, env, episodes, seed_base))
+        out["success_rate"] = scores(agent)
+        return out
+    return score
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
+    from pas.learn import train as T
+
     out = tmp_path_factory.mktemp("sel") / "run"
-    env = dict(os.environ, PYTHONPATH=str(Path(pas.__file__).resolve().parents[1]))
-    r = subprocess.run([sys.executable, "-m", "pas.train", "--config", "configs/obs_fe.yaml",
-                        "--out", str(out), "--total-steps", "480", "--set", *TINY,
-                        "train.keep_top=2"], cwd=ROOT, env=env, capture_output=True, text=True,
-                       timeout=180)
-    assert r.returncode == 0, r.stderr[-2000:]
+    left = list(VAL_SCORES)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(ROOT)
+        mp.setattr(T, "validation_scores", _scripted(T.validation_scores, lambda a: left.pop(0)))
+        assert T.main(["--config", "configs/obs_fe.yaml", "--out", str(out), "--total-steps",
+                       "480", "--set", *TINY, "train.keep_top=2"]) in (0, None)
+    assert not left, "not every validation ran"
     return out
 
 
 def test_training_keeps_the_two_best_validations(run):
     with open(run / "progress.csv") as fh:
         vals = [(float(r["val_success_rate"]), int(r["global_step"])) for r in csv.DictReader(fh)]
-    assert len(vals) == 4
+    assert vals == list(zip(VAL_SCORES, [120, 240, 360, 480]))
     expected = sorted(top_name(step) for _, step in sorted(vals, reverse=True)[:2])
+    assert expected == [top_name(240), top_name(360)]  # the best two, not the latest two
     assert sorted(p.name for p in (run / "top").iterdir()) == expected
+    assert torch.load(run / "best.pt", weights_only=True)["global_step"] == 240
 
 
-def test_select_installs_the_winner_and_keeps_the_old_best(run):
+def test_select_installs_the_winner_and_keeps_the_old_best(run, monkeypatch):
+    import pas.learn.select as S
+
     original = (run / "best.pt").read_bytes()
     old_step = torch.load(run / "best.pt", weights_only=True)["global_step"]
     steps = [int(c[1]["global_step"]) for c in candidates(run)]
     assert steps == sorted(set(steps)) and 480 in steps  # latest.pt: the end of the schedule
+    assert steps == sorted(SELECT_SCORES)
+    # Each candidate's scripted score, told apart by its weights.
+    by_weights = {float(sum(v.float().sum() for v in c[1]["model"].values())):
+                  SELECT_SCORES[int(c[1]["global_step"])] for c in candidates(run)}
+    assert len(by_weights) == len(steps)
+
+    def score(agent):
+        key = float(sum(v.float().sum() for v in agent.model.state_dict().values()))
+        return by_weights[min(by_weights, key=lambda k: abs(k - key))]
+
+    monkeypatch.setattr(S, "validation_scores", _scripted(S.validation_scores, score))
 
     dry = select(run, episodes=4, seed_base=100, dry_run=True, progress=False)
     assert not dry["installed"] and (run / "best.pt").read_bytes() == original
@@ -78,7 +107,9 @@ def test_select_installs_the_winner_and_keeps_the_old_best(run):
     saved = json.loads((run / "selection.json").read_text())
     assert saved["winner"] == result["winner"] and saved["seeds"] == [100, 103]
     scores = [c["success_rate"] for c in saved["candidates"]]
-    assert result["winner"]["success_rate"] == max(scores)
+    assert sorted(scores) == sorted(SELECT_SCORES.values())  # distinct: the ranking means something
+    assert result["winner"]["success_rate"] == max(scores) == 0.75
+    assert result["winner"]["global_step"] == 360 != old_step
     assert {c["episodes"] for c in saved["candidates"]} == {4}
     best = torch.load(run / "best.pt", weights_only=True)
     assert best["global_step"] == result["winner"]["global_step"]
