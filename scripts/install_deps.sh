@@ -5,11 +5,14 @@ cd "$(dirname "$0")/.."
 
 SUDO=""
 if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
+# python3-*-msgs: rostopic echo of /scan (sensor_msgs), /odom and /pas_driver/grid (nav_msgs),
+# /tf (tf2_msgs); the Twist and goal messages need python3-geometry-msgs.
 APT_PACKAGES=(
   build-essential pkg-config libeigen3-dev libgtest-dev ffmpeg openjdk-17-jdk-headless
   ros-core-dev libroscpp-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
   libtf2-ros-dev libtf2-dev python3-roslaunch python3-rosmaster python3-rostopic
   python3-rosparam python3-geometry-msgs rosbash
+  python3-sensor-msgs python3-nav-msgs python3-tf2-msgs
 )
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
