@@ -15,7 +15,7 @@ heartbeat_channel: PAS_HEARTBEAT        # heartbeat_t in (logged, never trusted 
 map_frame: map                          # fixed frame of pose, goal and grid (AMCL's map)
 base_frame: base_link                   # robot body; pose = TF map -> base_link
 
-# ---- policy input ---------------------------------------------------------------------------------
+# ---- policy input -------------------------------------------------------------------------------
 # The driver builds the grid the policy was trained on: with `model` set (the launch files pass
 # the same file as pas.infer's --model), kinematics, time step, frames, grid size, resolution and
 # field of view and the laser layout come from the model's metadata (metadata.json inside the

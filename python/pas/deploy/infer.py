@@ -12,8 +12,9 @@ Running: every received message goes through the guarded decoder (``pas.lcm_msgs
 mismatched messages (grid shape, resolution, control period or kinematics other than the model's)
 are counted and dropped, never raised; an observation whose geometry is not the model's is also
 logged, the first at once and then at most every 5 s with the count, as one stderr line with both
-geometries (the driver checks the same at its start-up when given the model file). Only the newest observation is answered: observations that
-arrived while the policy was busy are counted as skipped, never queued. The recurrent state is kept
+geometries (the driver checks the same at its start-up when given the model file). Only the newest
+observation is answered: observations that arrived while the policy was busy are counted as
+skipped, never queued. The recurrent state is kept
 between observations and reset when the episode id changes or the driver restarted (seq or utime
 went backwards). The answer is published at once and then repeated with a new seq at
 ``--keepalive-rate`` while its observation is younger than ``--hold`` seconds, so that the driver's
