@@ -2,7 +2,7 @@
 # configs/quick.yaml, with the encoder on a quarter of the pixels and larger rollouts.
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_fast \
 #       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"
-#   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast --async-collect
+#   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast
 #   python -m pas.bench --training --preset quick_fast --json     # its frames/s here
 # Not yet shown to learn as well as configs/quick.yaml at 1M steps: validate before adopting.
 method: pas-vae
@@ -33,6 +33,7 @@ ppo:
   pas_coef: 0.1
 train:
   torch_threads: 1
+  async_collect: true             # collect rollout k+1 while learning on k (both cores)
   val_interval: 15                # ~15k steps between validations, as configs/quick.yaml
   checkpoint_interval: 5
   keep_top: 12

@@ -124,3 +124,19 @@ def test_an_async_run_killed_after_a_checkpoint_resumes_exactly(tmp_path):
     assert whole.keys() == cut.keys()
     for name in whole:
         assert torch.equal(whole[name], cut[name]), name
+
+
+def test_async_flag_is_a_config_key_so_resume_keeps_it(tmp_path):
+    """--async-collect sets train.async_collect, which the run's config.yaml keeps: a resumed
+    run collects the same way without the flag."""
+    from pas.config import load_config, save_config
+    from pas.learn.train import parse_args, run_config
+
+    cfg, resume = run_config(parse_args(["--config", "configs/obs_fe.yaml", "--out",
+                                         str(tmp_path), "--async-collect"]))
+    assert cfg.train.async_collect and not resume
+    save_config(cfg, tmp_path / "config.yaml")
+    assert load_config([tmp_path / "config.yaml"]).train.async_collect
+    plain, _ = run_config(parse_args(["--config", "configs/obs_fe.yaml", "--out",
+                                      str(tmp_path / "other")]))
+    assert not plain.train.async_collect

@@ -233,6 +233,9 @@ class TrainConfig:
     log_interval: int = _f(10, "updates between log lines", lo=1)
     val_interval: int = _f(400, "updates between validations and checkpoints", lo=1)
     checkpoint_interval: int = _f(100, "updates between resumable checkpoints", lo=1)
+    async_collect: bool = _f(False, "collect the next rollout in an actor thread while the "
+                             "learner updates on the last one (both cores in one run, one torch "
+                             "thread per side; policy lag of one update, resume stays exact)")
     keep_top: int = _f(0, "also keep the weights of the k best validations (ties: the later) "
                        "in top/, the candidates that python -m pas.select re-validates on more "
                        "episodes; 0 = best.pt only", lo=0)

@@ -235,7 +235,8 @@ def run_training(preset: str = "quick", steps: int = 5000, threads: int | None =
     from pas.learn.pretrain import save_gt_vae
     from pas.learn.train import train
 
-    extra = [*overrides, *([f"train.device={device}"] if device else [])]
+    extra = [*overrides, *([f"train.device={device}"] if device else []),
+             *(["train.async_collect=true"] if async_collect else [])]
     with tempfile.TemporaryDirectory(prefix="pas_bench_") as tmp:
         gt_path = Path(tmp) / "gt_vae.pt"
         cfg = training_config(preset, steps, threads, [*extra, f"ppo.gt_vae={gt_path}"])
@@ -249,8 +250,7 @@ def run_training(preset: str = "quick", steps: int = 5000, threads: int | None =
                           dict(pieces.total)))
 
         with contextlib.redirect_stdout(sys.stderr):
-            result = train(cfg, Path(tmp) / "run", on_update=on_update,
-                           async_collect=async_collect)
+            result = train(cfg, Path(tmp) / "run", on_update=on_update)
     (t0, s0, phases0, pieces0), (t1, s1, phases1, pieces1) = marks[0], marks[-1]
     wall = max(t1 - t0, 1e-9)
     share = {p: (phases1.get(p, 0.0) - phases0.get(p, 0.0)) / wall
@@ -264,7 +264,7 @@ def run_training(preset: str = "quick", steps: int = 5000, threads: int | None =
             "steps": s1 - s0, "updates": len(marks) - 1, "num_envs": cfg.ppo.num_envs,
             "num_steps": cfg.ppo.num_steps, "num_minibatches": cfg.ppo.num_minibatches,
             "grid_size": cfg.env.grid.size, "channels": list(cfg.model.channels),
-            "async_collect": async_collect,
+            "async_collect": cfg.train.async_collect,
             "load_average_1min": os.getloadavg()[0],
             "lower_bound": flop_lower_bound(cfg)}
 

@@ -67,7 +67,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
     parser.add_argument("--async-collect", action="store_true",
                         help="collect the next rollout in an actor thread during each update "
-                        "(both cores, policy lag of one update; pass it again with --resume)")
+                        "(both cores, policy lag of one update): train.async_collect=true")
     parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                    help="config overrides, e.g. ppo.learning_rate=3e-4")
     return parser.parse_args(argv)
@@ -84,6 +84,8 @@ def run_config(args: argparse.Namespace) -> tuple[Config, bool]:
         overrides.append(f"ppo.total_steps={args.total_steps}")
     if args.device is not None:
         overrides.append(f"train.device={args.device}")
+    if args.async_collect:
+        overrides.append("train.async_collect=true")
     resume = args.resume and (out / "latest.pt").is_file()
     if args.resume and not resume:
         print(f"pas.train: --resume but {out / 'latest.pt'} does not exist: starting fresh",
@@ -222,14 +224,16 @@ def log_scalars(writer, row: dict, global_step: int) -> None:
 
 
 def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
-          async_collect: bool = False) -> dict:
+          async_collect: bool | None = None) -> dict:
     """Trains (or, with `resume`, continues) the run in folder `out`. Returns the last
     progress row, the best validation success and the phase times (``timer``; the update's
     pieces in ``update_pieces``). `on_update(update, global_step, timer, pieces)`, when given,
     is called after every update, before its validation (``pas.bench --training``).
-    `async_collect`: an actor thread collects the next rollout during each update
-    (``pas.learn.actor``: policy lag of one update; resume stays exact)."""
+    `async_collect` (default ``train.async_collect``): an actor thread collects the next rollout
+    during each update (``pas.learn.actor``: policy lag of one update; resume stays exact)."""
     ppo, tc = cfg.ppo, cfg.train
+    if async_collect is None:
+        async_collect = tc.async_collect
     prepare_out_dir(out)
     torch.manual_seed(tc.seed)
     np.random.seed(tc.seed)
@@ -424,7 +428,7 @@ def progress_postfix(row: dict, fps: float) -> dict:
 def main(argv=None) -> int:
     args = parse_args(argv)
     cfg, resume = run_config(args)
-    result = train(cfg, Path(args.out), resume, async_collect=args.async_collect)
+    result = train(cfg, Path(args.out), resume)
     total = sum(result["timer"].values()) or 1.0
     print(f"pas.train: {result['global_step']} steps, {result['fps']:.0f} frames/s; time share "
           + ", ".join(f"{phase} {secs / total:.0%}"
