@@ -33,7 +33,8 @@ ppo:
   pas_coef: 0.1
 train:
   torch_threads: 1
-  async_collect: true             # collect rollout k+1 while learning on k (both cores)
+  async_collect: false            # true: rollout k+1 collected while learning on k, both cores
+                                  # (faster; its effect on learning is not yet measured)
   val_interval: 15                # ~15k steps between validations, as configs/quick.yaml
   checkpoint_interval: 5
   keep_top: 12
