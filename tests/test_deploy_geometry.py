@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_build import ros_package_dir
 
 import pas
 
@@ -40,15 +41,7 @@ TINY = ["train.torch_threads=1", "env.scenario.num_humans=2", "env.scenario.max_
         "train.val_interval=1", "train.checkpoint_interval=1", "train.log_interval=1"]
 
 
-def _ros_package_dir() -> Path | None:
-    env = os.environ.get("PAS_ROS_PACKAGE_DIR")
-    if env:
-        return Path(env)
-    cands = sorted(ROOT.glob("build*/ros/pas_ros/pas_driver"), key=lambda p: p.stat().st_mtime)
-    return cands[-1].parent if cands else None
-
-
-PKG = _ros_package_dir()
+PKG = ros_package_dir()
 needs_ros = pytest.mark.skipif(
     PKG is None or shutil.which("roscore") is None or shutil.which("roslaunch") is None,
     reason="needs roscore/roslaunch and the CMake build of pas_driver (build*/ros/pas_ros)")

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_build import ros_package_dir
 
 pytestmark = pytest.mark.ros
 
@@ -30,15 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ZERO_HOLD = 1.0  # launch/driver_params.yaml: after a stop, zeros this long, then silence [s]
 
 
-def _ros_package_dir() -> Path | None:
-    env = os.environ.get("PAS_ROS_PACKAGE_DIR")
-    if env:
-        return Path(env)
-    cands = sorted(ROOT.glob("build*/ros/pas_ros/pas_driver"), key=lambda p: p.stat().st_mtime)
-    return cands[-1].parent if cands else None
-
-
-PKG = _ros_package_dir()
+PKG = ros_package_dir()
 if PKG is None or shutil.which("roscore") is None or shutil.which("roslaunch") is None:
     pytest.skip("needs roscore/roslaunch and the CMake build of pas_driver (build*/ros/pas_ros)",
                 allow_module_level=True)

@@ -7,11 +7,13 @@ an exit status and one line on stderr.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
+from typing import Iterator
 
-__all__ = ["PasError", "atomic_write_bytes", "default_file_mode"]
+__all__ = ["PasError", "atomic_replace", "atomic_write_bytes", "default_file_mode"]
 
 
 class PasError(Exception):
@@ -25,15 +27,16 @@ def default_file_mode() -> int:
     return 0o666 & ~mask
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Writes `data` to `path` so that readers see the old file or the whole new one."""
+@contextlib.contextmanager
+def atomic_replace(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yields a temporary file beside `path` to write; on success it gets the mode ``open()``
+    would give and replaces `path` in one step, on any failure it is removed. Readers see the
+    old file or the whole new one."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+        yield Path(tmp)
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; results are for everyone
         os.replace(tmp, path)
     except BaseException:
@@ -44,3 +47,10 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         raise
 
 
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Writes `data` to `path` so that readers see the old file or the whole new one."""
+    with atomic_replace(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())

@@ -27,10 +27,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +37,7 @@ from typing import Sequence
 import numpy as np
 
 from pas.config import ConfigError, config_hash, load_config
-from pas.util import atomic_write_bytes, default_file_mode
+from pas.util import atomic_replace, atomic_write_bytes
 
 __all__ = ["EpisodeRecord", "record_episode", "render_animation", "render_trajectory", "main"]
 
@@ -328,9 +326,7 @@ def render_trajectory(rec: EpisodeRecord, path: Path, every: int = 8, dpi: int =
 def _write_video(frames: list[np.ndarray], path: Path, fps: float) -> None:
     """GIF or MP4 (by suffix) via imageio, through a temporary file and os.replace."""
     import imageio.v2 as imageio
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
+    with atomic_replace(path, suffix=path.suffix) as tmp:
         if path.suffix == ".gif":
             # One palette for the whole clip (the frames share their few colours): much faster
             # than quantising every frame, and no colour flicker.
@@ -346,14 +342,6 @@ def _write_video(frames: list[np.ndarray], path: Path, fps: float) -> None:
                                     macro_block_size=16, ffmpeg_log_level="error") as w:
                 for f in frames:
                     w.append_data(f)
-        os.chmod(tmp, default_file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 # ---- command line -------------------------------------------------------------------------------

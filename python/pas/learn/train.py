@@ -229,11 +229,9 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
     progress row, the best validation success and the phase times (``timer``; the update's
     pieces in ``update_pieces``). `on_update(update, global_step, timer, pieces)`, when given,
     is called after every update, before its validation (``pas.bench --training``).
-    `async_collect` (default ``train.async_collect``): an actor thread collects the next rollout
-    during each update (``pas.learn.actor``: policy lag of one update; resume stays exact)."""
+    `async_collect` (default ``train.async_collect``): collect in an actor thread."""
     ppo, tc = cfg.ppo, cfg.train
-    if async_collect is None:
-        async_collect = tc.async_collect
+    async_collect = tc.async_collect if async_collect is None else async_collect
     prepare_out_dir(out)
     torch.manual_seed(tc.seed)
     np.random.seed(tc.seed)
