@@ -28,15 +28,12 @@ def default_file_mode() -> int:
 
 
 @contextlib.contextmanager
-def atomic_replace(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
-    """Yields a temporary file beside `path` to write; on success it gets the mode ``open()``
-    would give and replaces `path` in one step, on any failure it is removed. Readers see the
-    old file or the whole new one."""
-    path = Path(path)
+def _temporary_beside(path: Path, suffix: str) -> Iterator[tuple[int, str]]:
+    """(fd, name) of a new temporary file beside `path`; on success it gets the mode ``open()``
+    would give and replaces `path` in one step, on any failure it is removed."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
-    os.close(fd)
     try:
-        yield Path(tmp)
+        yield fd, tmp
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; results are for everyone
         os.replace(tmp, path)
     except BaseException:
@@ -47,10 +44,20 @@ def atomic_replace(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Pa
         raise
 
 
+@contextlib.contextmanager
+def atomic_replace(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """Yields a temporary file beside `path` for a writer that takes a file name (a video
+    encoder); it replaces `path` when the block ends, or is removed on a failure. Readers see
+    the old file or the whole new one."""
+    with _temporary_beside(Path(path), suffix) as (fd, tmp):
+        os.close(fd)
+        yield Path(tmp)
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Writes `data` to `path` so that readers see the old file or the whole new one."""
-    with atomic_replace(path) as tmp:
-        with open(tmp, "wb") as fh:
+    with _temporary_beside(Path(path), ".tmp") as (fd, _):
+        with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
