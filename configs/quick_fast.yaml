@@ -4,7 +4,8 @@
 #       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"
 #   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast
 #   python -m pas.bench --training --preset quick_fast --json     # its frames/s here
-# Not yet shown to learn as well as configs/quick.yaml at 1M steps: validate before adopting.
+# Measured: at 1M steps it learns less than configs/quick.yaml (median 73.0% against 81.0%,
+# docs/results/quick_fast/): a quarter of the gradient steps per frame. Not the quick preset.
 method: pas-vae
 model:
   encoder: vae
