@@ -1,4 +1,4 @@
-# The quick PaS-VAE preset on the cheaper frame (issue 24): the same method, losses and env as
+# The quick PaS-VAE preset on the cheaper frame: the same method, losses and env as
 # configs/quick.yaml, with the encoder on a quarter of the pixels and larger rollouts.
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_fast \
 #       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"
