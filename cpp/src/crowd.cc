@@ -178,12 +178,7 @@ void CrowdEnv::reset(std::uint64_t seed) {
     crowd_->add_agent(to_orca(humans_[h].center), p, OrcaVec(0.0, 0.0));
   }
 
-  stats_ = EpisodeStats{};
-  stats_.seed = seed;
-  prev_goal_dist_ = (robot_pos_ - goal_).norm();
-  std::fill(last_seen_.begin(), last_seen_.end(), -1);
-  std::fill(observed_vel_.begin(), observed_vel_.end(), Vec2::Zero());
-  observe();
+  begin_episode(seed);
   // Pad the stacks with the first frame.
   const std::size_t cells = params_.grid.num_cells();
   for (int k = 0; k < params_.obs_frames; ++k)
@@ -217,7 +212,10 @@ void CrowdEnv::set_scene(const Scene& scene) {
     crowd_->set_agent_velocity(h, OrcaVec(0.0, 0.0));
     crowd_->set_agent_radius(h, humans_[h].radius + s.orca_radius_pad + s.orca_safety_space);
   }
-  const std::uint64_t seed = stats_.seed;
+  begin_episode(stats_.seed);
+}
+
+void CrowdEnv::begin_episode(std::uint64_t seed) {
   stats_ = EpisodeStats{};
   stats_.seed = seed;
   prev_goal_dist_ = (robot_pos_ - goal_).norm();

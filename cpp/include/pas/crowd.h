@@ -243,6 +243,8 @@ class CrowdEnv {
   bool clear_of_others(int self, const Vec2& p, double r) const;
   void renew_goal(int h);
   void observe();  // laser, detection, grids, stacks
+  // Fresh episode statistics for `seed`, the progress baseline, no one seen yet; observes.
+  void begin_episode(std::uint64_t seed);
   double min_gap() const;
 
   EnvParams params_;
