@@ -17,6 +17,7 @@ episodes' statistics. ``load_state_dict`` resets each env to that seed and repla
 from __future__ import annotations
 
 import collections
+import contextlib
 
 import numpy as np
 import torch
@@ -58,7 +59,7 @@ class RolloutCollector:
                                         np.float32)
 
     def _phase(self, name: str):
-        return self.timer(name) if self.timer is not None else _Nothing()
+        return self.timer(name) if self.timer is not None else contextlib.nullcontext()
 
     def grids(self, obs: dict | None = None) -> torch.Tensor:
         """The encoder input of `obs` (default: the current observation) as uint8 codes."""
@@ -219,11 +220,3 @@ def replay_steps(envs: CrowdVectorEnv, seeds: np.ndarray, lengths: np.ndarray,
         envs.step(batch)
     for env in np.flatnonzero(lengths == 0):
         envs.core.reset_env(int(env), int(seeds[env]))
-
-
-class _Nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
