@@ -21,8 +21,10 @@ ppo:
   total_steps: 1000000
   num_envs: 32                    # 32 x 32 = 1024 frames per update
   num_steps: 32
-  num_minibatches: 2              # 16 envs x 32 steps = 512 frames per gradient step: the GRU
-                                  # epochs over 256-frame minibatches cost as much as the encoder's
+  num_minibatches: 8              # 128 frames per gradient step and 40 steps per 1024 frames,
+                                  # as configs/quick.yaml (20 per 512)
+  seq_len: 8                      # each env's 32 steps as 4 sequences of 8 from their stored GRU
+                                  # states: the GRU-only steps cost half (docs/performance.md)
   learning_rate: 3.0e-4
   anneal_lr: true
   anneal_knee_frac: 0.75
@@ -34,8 +36,7 @@ ppo:
   pas_coef: 0.1
 train:
   torch_threads: 1
-  async_collect: false            # true: rollout k+1 collected while learning on k, both cores
-                                  # (faster; its effect on learning is not yet measured)
+  async_collect: true             # rollout k+1 collected while learning on k: both cores
   val_interval: 15                # ~15k steps between validations, as configs/quick.yaml
   checkpoint_interval: 5
   keep_top: 12

@@ -102,6 +102,11 @@ def test_cross_checks():
                          "ppo.anneal_knee_lr=1e-3"])
     with pytest.raises(ConfigError, match="anneal_knee_frac"):
         load_config([], ["ppo.anneal_knee_frac=0"])
+    with pytest.raises(ConfigError, match=r"ppo.seq_len: must divide ppo.num_steps \(30\)"):
+        load_config([], ["ppo.seq_len=7"])
+    with pytest.raises(ConfigError, match="must divide the 36 sequences"):
+        load_config([], ["ppo.seq_len=10", "ppo.num_minibatches=5"])
+    assert load_config([], ["ppo.seq_len=10", "ppo.num_minibatches=6"]).ppo.seq_len == 10
 
 
 def test_exponent_without_dot_is_a_float(tmp_path):

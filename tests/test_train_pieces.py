@@ -139,3 +139,59 @@ def test_progress_log_drops_the_rows_after_the_resumed_update(tmp_path):
         log.append({"update": u, "global_step": 10 * u})
     assert ProgressLog(tmp_path / "progress.csv", resumed_update=2).rows()[-1]["update"] == "2"
     assert list(log.rows()[0]) == PROGRESS_FIELDS
+
+
+def test_sequences_of_seq_len_cover_the_rollout_once_from_the_stored_states(parts):
+    cfg, model, collector, storage = parts  # 4 envs x 12 steps
+    collector.collect(model, storage)
+    compute_advantages(model, storage, cfg.ppo)
+    T, N, L = storage.num_steps, storage.num_envs, 4
+    # tag every stored frame with its (step, env) so the minibatches can be traced back
+    tag = torch.arange(T * N, dtype=torch.float32).view(T, N)
+    storage.returns.copy_(tag)
+    seen = []
+    for batch in storage.minibatches(3, torch.Generator().manual_seed(0), seq_len=L):
+        steps = batch["returns"].long()                      # (L, B): t * N + env
+        assert steps.shape == (L, N * (T // L) // 3)
+        t, env = steps // N, steps % N
+        assert torch.equal(env, env[:1].expand_as(env))      # one env per sequence
+        assert torch.equal(t - t[:1], torch.arange(L).unsqueeze(1).expand_as(t))  # consecutive
+        assert torch.equal(t[0] % L, torch.zeros_like(t[0]))  # starting on a stretch boundary
+        # each sequence restarts from the GRU state acting had before its first step
+        assert torch.equal(batch["hidden0"], storage.hidden[t[0], env[0]])
+        assert torch.equal(batch["state"], storage.state[t, env])
+        assert torch.equal(batch["episode_start"], storage.episode_start[t, env])
+        seen.append(steps.flatten())
+    assert torch.equal(torch.cat(seen).sort().values, torch.arange(T * N))
+    # seq_len 0 and seq_len T are the whole-rollout minibatches of before, in the same order
+    whole = [b["returns"] for b in storage.minibatches(2, torch.Generator().manual_seed(5))]
+    same = [b["returns"] for b in storage.minibatches(2, torch.Generator().manual_seed(5),
+                                                      seq_len=T)]
+    assert all(torch.equal(a, b) for a, b in zip(whole, same))
+    assert all(a.shape == (T, N // 2) for a in whole)
+    with pytest.raises(ValueError, match="seq_len"):
+        next(storage.minibatches(2, seq_len=5))
+    with pytest.raises(ValueError, match="num_minibatches"):
+        next(storage.minibatches(5, seq_len=4))
+
+
+def test_an_update_on_short_sequences_matches_acting_at_ratio_one(parts):
+    # Before any step, the log-probabilities the update recomputes on 4-step sequences started
+    # from the stored GRU states are those acting drew: the ratio is 1 (no truncation error).
+    cfg, model, collector, storage = parts
+    collector.collect(model, storage)
+    model.eval()  # as acting and the update run it (BatchNorm on its refreshed statistics)
+    for seq_len in (0, 4, 2):
+        for batch in storage.minibatches(2, torch.Generator().manual_seed(0), seq_len=seq_len):
+            with torch.no_grad():
+                ev = model.evaluate(batch["grid"].float() * 0.5, batch["state"],
+                                    batch["hidden0"], batch["episode_start"], batch["actions"],
+                                    batch["noise"])
+            assert torch.allclose(ev["logprob"], batch["logprobs"], atol=1e-4)
+            assert torch.allclose(ev["value"], batch["values"], atol=1e-4)
+    cfg2 = load_config(["configs/obs_fe.yaml"], [*TINY, "ppo.seq_len=4", "ppo.num_minibatches=3"])
+    optimizer, groups = make_optimizer(model, cfg2.ppo)
+    compute_advantages(model, storage, cfg2.ppo)
+    stats = PPOUpdate(model, optimizer, groups, cfg2.ppo, torch.Generator().manual_seed(0),
+                      NonFiniteGuard()).run(storage)
+    assert stats["grad_steps"] == cfg2.ppo.update_epochs * 3

@@ -174,9 +174,13 @@ def _cross_checks(cfg: Config) -> None:
     if not 1 <= len(cfg.model.channels) <= 8:
         raise ConfigError("model.channels: one entry per conv block, 1 to 8 (paper: 5 blocks "
                           "for 100 cells; 4 for 50)")
-    if cfg.ppo.num_envs % cfg.ppo.num_minibatches:
-        raise ConfigError("ppo.num_minibatches: must divide ppo.num_envs (minibatches are whole "
-                          "env sequences)")
+    seq_len = cfg.ppo.seq_len or cfg.ppo.num_steps
+    if cfg.ppo.num_steps % seq_len:
+        raise ConfigError(f"ppo.seq_len: must divide ppo.num_steps ({cfg.ppo.num_steps}) or be 0")
+    sequences = cfg.ppo.num_envs * (cfg.ppo.num_steps // seq_len)
+    if sequences % cfg.ppo.num_minibatches:
+        raise ConfigError(f"ppo.num_minibatches: must divide the {sequences} sequences per "
+                          "rollout (ppo.num_envs x ppo.num_steps / ppo.seq_len)")
     if cfg.ppo.anneal_knee_frac < 1.0:
         if not cfg.ppo.anneal_lr:
             raise ConfigError("ppo.anneal_knee_frac: must be 1 unless ppo.anneal_lr is true "

@@ -162,7 +162,11 @@ class PPOConfig:
     num_envs: int = _f(12, "parallel envs", lo=1)
     num_steps: int = _f(30, "rollout length per env and update", lo=1)
     update_epochs: int = _f(5, "PPO epochs per update", lo=1)
-    num_minibatches: int = _f(2, "minibatches of whole-env sequences per epoch", lo=1)
+    num_minibatches: int = _f(2, "minibatches of sequences per epoch", lo=1)
+    seq_len: int = _f(0, "steps per training sequence: each env's rollout is cut into "
+                      "num_steps / seq_len sequences, each re-run from the GRU state stored "
+                      "before its first step (back-propagation through seq_len steps); "
+                      "0 = the whole rollout (upstream)", lo=0)
     clip_coef: float = _f(0.2, "PPO ratio clip (also on the value)", lo=0)
     clip_vloss: bool = _f(True, "clip the value loss")
     vf_coef: float = _f(0.5, "value loss weight", lo=0)
@@ -205,7 +209,12 @@ class PretrainConfig:
     train_seed_base: int = _f(100_000, "first seed of the training episodes", lo=0)
     val_seed_base: int = _f(200_000, "first seed of the validation episodes", lo=0)
     test_seed_base: int = _f(300_000, "first seed of the test episodes", lo=0)
-    epochs: int = _f(300, "passes over the training frames", lo=1)
+    epochs: int = _f(300, "passes over the training frames (at most, with patience)", lo=1)
+    patience: int = _f(0, "stop after this many epochs in a row whose validation loss is not "
+                       "min_delta below the best (a flat validation loss); 0 = run every epoch",
+                       lo=0)
+    min_delta: float = _f(0.002, "with patience: the relative improvement of the validation "
+                          "loss that counts (0.002 = 0.2%)", lo=0)
     batch_size: int = _f(16, "minibatch size", lo=1)
     learning_rate: float = _f(1e-3, "Adam learning rate", lo=0, lo_open=True)
     weight_decay: float = _f(1e-5, "Adam weight decay", lo=0)

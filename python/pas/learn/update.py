@@ -56,7 +56,9 @@ def make_optimizer(model, ppo: PPOConfig) -> tuple[torch.optim.Optimizer, list[l
     (upstream); when the encoder runs in only some epochs (``encoder_epochs > 0``) it is clipped
     apart from the rest, so its large auxiliary gradients do not scale the policy's down."""
     trained = model.policy_parameters()
-    optimizer = torch.optim.Adam(trained, lr=ppo.learning_rate, eps=ppo.adam_eps)
+    # fused: one kernel for the whole Adam step instead of a loop over the parameters (measured
+    # here: 0.5 ms against 2.4 ms per step, a quarter of a GRU-only minibatch step on a CPU)
+    optimizer = torch.optim.Adam(trained, lr=ppo.learning_rate, eps=ppo.adam_eps, fused=True)
     if ppo.encoder_epochs == 0:
         return optimizer, [trained]
     encoder = {id(param) for param in model.encoder.parameters()}
@@ -113,7 +115,8 @@ class PPOUpdate:
             # reuse the latents acted on -- every epoch when 0 (paper).
             run_encoder = ppo.encoder_epochs == 0 or epoch < ppo.encoder_epochs
             skip = () if run_encoder else ("grid", "gt")
-            for batch in storage.minibatches(ppo.num_minibatches, self.generator, skip=skip):
+            for batch in storage.minibatches(ppo.num_minibatches, self.generator, skip=skip,
+                                             seq_len=ppo.seq_len):
                 logged = self.step(batch, run_encoder)
                 for name, value in logged.items():
                     sums[name] += float(value.detach())

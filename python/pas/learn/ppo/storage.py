@@ -1,10 +1,11 @@
-"""Rollout storage for recurrent PPO: T steps x N envs, minibatches of whole-env sequences.
+"""Rollout storage for recurrent PPO: T steps x N envs, minibatches of sequences.
 
 Every per-step tensor is (T, N, ...). The hidden state is stored for every step (the GRU state
-*before* the step, before the episode-start reset); the update re-runs each env's whole T-step
-sequence from its stored step-0 state and resets where ``episode_start`` is 1, so back-propagation
-through time spans the rollout exactly as it was acted (ikostrikov's recurrent generator keeps
-the same time order; we loop over steps instead of splitting at episode starts).
+*before* the step, before the episode-start reset); the update re-runs each sequence (an env's
+whole T-step rollout, or with ``seq_len`` L one of its T / L stretches of L steps) from the state
+stored before its first step and resets where ``episode_start`` is 1, so back-propagation
+through time spans the sequence exactly as it was acted (ikostrikov's recurrent generator keeps
+the same time order).
 Grids are kept as the env's uint8 codes (value * 2) to keep the rollout small.
 """
 
@@ -67,18 +68,32 @@ class RolloutStorage:
             getattr(self, name).copy_(tensor)
 
     def minibatches(self, num_minibatches: int, generator: Optional[torch.Generator] = None,
-                    skip: tuple = ()) -> Iterator[dict]:
-        """Shuffled env indices split into `num_minibatches` groups; each yields the whole
-        (T, B, ...) sequences of its envs plus ``hidden0`` (B, H), the state before step 0.
-        Fields named in `skip` come back as None (saves copying grids that are not needed)."""
-        N = self.num_envs
-        if N % num_minibatches:
-            raise ValueError(f"num_minibatches ({num_minibatches}) must divide num_envs ({N})")
-        perm = torch.randperm(N, generator=generator).to(self.grid.device)
+                    skip: tuple = (), seq_len: int = 0) -> Iterator[dict]:
+        """Shuffled sequences split into `num_minibatches` groups; each yields the (L, B, ...)
+        steps of its B sequences plus ``hidden0`` (B, H), the GRU state stored before each
+        sequence's first step. A sequence is `seq_len` consecutive steps of one env (0: the
+        whole rollout, L = T, the sequences are the envs). Fields named in `skip` come back as
+        None (saves copying grids that are not needed)."""
+        T, N = self.num_steps, self.num_envs
+        L = seq_len or T
+        if T % L:
+            raise ValueError(f"seq_len ({seq_len}) must divide num_steps ({T})")
+        chunks = T // L
+        if (N * chunks) % num_minibatches:
+            raise ValueError(f"num_minibatches ({num_minibatches}) must divide the "
+                             f"{N * chunks} sequences")
+        perm = torch.randperm(N * chunks, generator=generator).to(self.grid.device)
+        offsets = torch.arange(L, device=self.grid.device).unsqueeze(1)
+        names = ("grid", "gt", "state", "episode_start", "actions", "logprobs", "values",
+                 "advantages", "returns", "noise", "gt_latent", "latents")
         for idx in perm.view(num_minibatches, -1):
-            mb = {"hidden0": self.hidden[0, idx], "env_idx": idx}
-            for name in ("grid", "gt", "state", "episode_start", "actions", "logprobs", "values",
-                         "advantages", "returns", "noise", "gt_latent", "latents"):
+            if chunks == 1:  # whole rollouts: every step of the envs idx
+                rows, env, mb = slice(None), idx, {"hidden0": self.hidden[0, idx]}
+            else:  # sequence i: env i % N from step (i // N) * L
+                env, start = idx % N, (idx // N) * L
+                mb = {"hidden0": self.hidden[start, env]}
+                rows, env = start.unsqueeze(0) + offsets, env.unsqueeze(0)
+            for name in names:
                 t = getattr(self, name)
-                mb[name] = None if t is None or name in skip else t[:, idx]
+                mb[name] = None if t is None or name in skip else t[rows, env]
             yield mb
