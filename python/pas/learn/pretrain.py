@@ -9,8 +9,11 @@
 2. Train the GT-VAE on single frames with the ELBO (summed squared error / batch + kl_coef * KL),
    Adam (lr 1e-3, weight decay 1e-5), batch 16, shuffled, last partial batch dropped (upstream).
 3. After every epoch: validation loss (eval mode: BatchNorm running statistics, latent mean),
-   ``gt_vae.pt`` written atomically, TensorBoard scalars, ``reconstructions.png`` (rows of input |
-   reconstruction). At the end: test loss, ``metrics.json``, the resolved ``config.yaml``.
+   TensorBoard scalars (losses, training frames/s); when it is the best so far ``gt_vae.pt``
+   (written atomically) and ``reconstructions.png`` (rows of input | reconstruction). With
+   ``pretrain.patience`` the run stops once the validation loss is flat. At the end: test loss
+   of the best weights, ``metrics.json`` (with the collection's and the training's frames/s),
+   the resolved ``config.yaml``.
 
 ``gt_vae.pt`` (a dict: model state, channels, latent_dim, grid_size, epoch, val_loss) is what
 ``ppo.gt_vae`` points the VAE methods at; the channels must match the policy config's.
@@ -35,7 +38,7 @@ from pas.util import PasError, atomic_write_bytes
 from pas.sim.envs import CrowdVectorEnv
 from pas.learn.models.vae import GTVAE, elbo_loss
 
-__all__ = ["collect_frames", "collect_gt_frames", "evaluate_vae", "main"]
+__all__ = ["collect_frames", "collect_gt_frames", "evaluate_vae", "fit_vae", "main"]
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -162,37 +165,30 @@ def cli_overrides(args: argparse.Namespace) -> list[str]:
     return overrides
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    cfg = load_config([args.config], cli_overrides(args))
-    pc = cfg.pretrain
-    out = Path(args.out)
-    device = prepare_run(cfg, out, "pas.pretrain")
+def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generator) -> dict:
+    """The epochs of ELBO training on data["train"], validated on data["val"] after each.
 
-    t0 = time.perf_counter()
-    data = {name: collect_gt_frames(cfg, episodes, seed)
-            for name, episodes, seed in (("train", pc.train_episodes, pc.train_seed_base),
-                                         ("val", pc.val_episodes, pc.val_seed_base),
-                                         ("test", pc.test_episodes, pc.test_seed_base))}
-    print(f"pas.pretrain: collected {', '.join(f'{k} {len(v)}' for k, v in data.items())} "
-          f"frames in {time.perf_counter() - t0:.1f} s")
-
-    model = GTVAE(cfg.model.channels, cfg.model.latent_dim,
-                  grid_size=cfg.env.grid.size).to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=pc.learning_rate,
-                                 weight_decay=pc.weight_decay)
+    ``gt_vae.pt`` and ``reconstructions.png`` follow the best validation loss; with
+    ``pc.patience`` the run stops after that many epochs without a relative improvement of
+    ``pc.min_delta``. Returns the last epoch's train and val losses, the best (its weights in
+    ``best_state``), the epochs run, why it stopped and the training frames per second."""
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
+
+    # fused: one kernel for the whole step, not a loop over the parameters (CPU and CUDA)
+    optimizer = torch.optim.Adam(model.parameters(), lr=pc.learning_rate,
+                                 weight_decay=pc.weight_decay, fused=True)
     writer = SummaryWriter(str(out / "tb"))
     train = data["train"]
     steps_per_epoch = len(train) // pc.batch_size  # drop_last, as upstream
     if steps_per_epoch == 0:
         raise PasError(f"{len(train)} training frames < batch {pc.batch_size}")
-    gen = torch.Generator().manual_seed(cfg.train.seed)
-    best_val = math.inf
+    best = {"best_val_loss": math.inf, "best_epoch": 0, "best_state": None}
+    stale, stopped, train_s = 0, "max epochs", 0.0
     bar = tqdm(range(pc.epochs), unit="epoch", dynamic_ncols=True,
                mininterval=0.1 if sys.stderr.isatty() else 10.0)
     for epoch in bar:
+        t_epoch = time.perf_counter()
         model.train()
         perm = torch.randperm(len(train), generator=gen)
         run = {"loss": 0.0, "rec": 0.0, "kl": 0.0}
@@ -207,21 +203,63 @@ def main(argv=None) -> int:
             optimizer.step()
             for k, v in (("loss", loss), ("rec", rec), ("kl", kl)):
                 run[k] += v.item() / steps_per_epoch
+        train_s += time.perf_counter() - t_epoch
+        fps = steps_per_epoch * pc.batch_size * (epoch + 1) / train_s
         val = evaluate_vae(model, data["val"], pc.kl_coef, device)
         for k in run:
             writer.add_scalar(f"train/{k}", run[k], epoch + 1)
             writer.add_scalar(f"val/{k}", val[k], epoch + 1)
-        best_val = min(best_val, val["loss"])
-        save_gt_vae(model, out / "gt_vae.pt", epoch=epoch + 1, val_loss=val["loss"])
-        save_reconstructions(model, data["val"], out / "reconstructions.png", device)
-        bar.set_postfix(train=f"{run['loss']:.1f}", val=f"{val['loss']:.1f}", refresh=False)
+        writer.add_scalar("train/frames_per_s", fps, epoch + 1)
+        if val["loss"] < best["best_val_loss"] * (1 - pc.min_delta):
+            stale = 0
+        else:
+            stale += 1
+        if val["loss"] < best["best_val_loss"]:
+            best = {"best_val_loss": val["loss"], "best_epoch": epoch + 1,
+                    "best_state": {k: v.detach().clone() for k, v in model.state_dict().items()}}
+            save_gt_vae(model, out / "gt_vae.pt", epoch=epoch + 1, val_loss=val["loss"])
+            save_reconstructions(model, data["val"], out / "reconstructions.png", device)
+        bar.set_postfix(train=f"{run['loss']:.1f}", val=f"{val['loss']:.1f}",
+                        fps=f"{fps:.0f}", refresh=False)
+        if pc.patience and stale >= pc.patience:
+            stopped = f"validation loss flat for {pc.patience} epochs"
+            break
     bar.close()
     writer.close()
+    return {"final_train": run, "val": val, **best, "epochs_run": epoch + 1,
+            "stopped": stopped, "train_s": train_s, "train_frames_per_s": fps}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    cfg = load_config([args.config], cli_overrides(args))
+    pc = cfg.pretrain
+    out = Path(args.out)
+    device = prepare_run(cfg, out, "pas.pretrain")
+
+    t0 = time.perf_counter()
+    data = {name: collect_gt_frames(cfg, episodes, seed)
+            for name, episodes, seed in (("train", pc.train_episodes, pc.train_seed_base),
+                                         ("val", pc.val_episodes, pc.val_seed_base),
+                                         ("test", pc.test_episodes, pc.test_seed_base))}
+    collect_s = time.perf_counter() - t0
+    frames = sum(len(v) for v in data.values())
+    print(f"pas.pretrain: collected {', '.join(f'{k} {len(v)}' for k, v in data.items())} "
+          f"frames in {collect_s:.1f} s ({frames / max(collect_s, 1e-9):.0f} frames/s)")
+
+    model = GTVAE(cfg.model.channels, cfg.model.latent_dim,
+                  grid_size=cfg.env.grid.size).to(device)
+    result = fit_vae(model, data, pc, device, out, torch.Generator().manual_seed(cfg.train.seed))
+    model.load_state_dict(result.pop("best_state"))
     test = evaluate_vae(model, data["test"], pc.kl_coef, device)
-    metrics = {"epochs": pc.epochs, "frames": {k: len(v) for k, v in data.items()},
-               "final_train": run, "val": val, "best_val_loss": best_val, "test": test,
+    metrics = {"epochs": result["epochs_run"], "max_epochs": pc.epochs,
+               "frames": {k: len(v) for k, v in data.items()}, **result, "test": test,
+               "collect_s": collect_s, "collect_frames_per_s": frames / max(collect_s, 1e-9),
                "wall_time_s": time.perf_counter() - t0}
     atomic_write_bytes(out / "metrics.json", json.dumps(metrics, indent=2).encode())
-    print(f"pas.pretrain: val loss {val['loss']:.2f} (reconstruction {val['rec']:.2f}, "
-          f"KL {val['kl']:.1f}), test loss {test['loss']:.2f}; wrote {out / 'gt_vae.pt'}")
+    val = result["val"]
+    print(f"pas.pretrain: {result['epochs_run']} epochs ({result['stopped']}), best val loss "
+          f"{result['best_val_loss']:.2f} at epoch {result['best_epoch']} (last: reconstruction "
+          f"{val['rec']:.2f}, KL {val['kl']:.1f}), test loss {test['loss']:.2f}, "
+          f"{result['train_frames_per_s']:.0f} training frames/s; wrote {out / 'gt_vae.pt'}")
     return 0

@@ -1,0 +1,50 @@
+"""GT-VAE pre-training's epoch loop (``pas.learn.pretrain.fit_vae``): the best validation
+weights are kept, a flat validation loss stops the run, the training frames/s are reported."""
+
+from dataclasses import replace
+
+import torch
+
+from pas.config import load_config
+from pas.learn.models import GTVAE
+from pas.learn.pretrain import fit_vae
+
+
+def _data(n: int, size: int = 50) -> torch.Tensor:
+    g = torch.Generator().manual_seed(n)
+    frames = torch.zeros(n, 1, size, size, dtype=torch.uint8)
+    for i in range(n):  # a few occupied blocks on free space: something to learn
+        for _ in range(3):
+            r, c = torch.randint(0, size - 4, (2,), generator=g).tolist()
+            frames[i, 0, r:r + 3, c:c + 3] = 2
+    return frames
+
+
+def _fit(tmp_path, **pretrain):
+    torch.manual_seed(0)
+    pc = replace(load_config([], []).pretrain, batch_size=16, **pretrain)
+    model = GTVAE((4, 4, 8, 4), 16, grid_size=50)
+    data = {"train": _data(64), "val": _data(32)}
+    return model, fit_vae(model, data, pc, torch.device("cpu"), tmp_path,
+                          torch.Generator().manual_seed(0))
+
+
+def test_every_epoch_runs_without_patience_and_the_best_weights_are_saved(tmp_path):
+    model, out = _fit(tmp_path, epochs=3, patience=0)
+    assert out["epochs_run"] == 3 and out["stopped"] == "max epochs"
+    assert out["train_frames_per_s"] > 0 and out["train_s"] > 0
+    saved = torch.load(tmp_path / "gt_vae.pt", weights_only=True)
+    assert saved["epoch"] == out["best_epoch"]
+    assert saved["val_loss"] == out["best_val_loss"] <= out["val"]["loss"]
+    assert all(torch.equal(saved["model"][k], v) for k, v in out["best_state"].items())
+    assert (tmp_path / "reconstructions.png").is_file()
+
+
+def test_a_flat_validation_loss_stops_the_run(tmp_path):
+    # an improvement must be 99% to count: the second epoch is "flat", patience 1 stops there
+    _, out = _fit(tmp_path, epochs=10, patience=1, min_delta=0.99)
+    assert out["epochs_run"] == 2
+    assert out["stopped"] == "validation loss flat for 1 epochs"
+    # with a reachable threshold (any improvement) it goes on while the loss falls
+    _, out = _fit(tmp_path, epochs=4, patience=2, min_delta=0.0)
+    assert out["epochs_run"] >= 3
