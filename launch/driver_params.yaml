@@ -6,13 +6,16 @@
 
 # ---- LCM link to the inference process (python -m pas.infer) ---------------------------------
 lcm_url: tcpq://127.0.0.1:7700          # tcpq with the lcm hub on this machine; never multicast
-lcm_connect_timeout: 15.0               # keep trying to reach the hub this long at start [s]
+lcm_connect_timeout: 15.0               # no hub, or no pas.infer heartbeat, this long: say so once
+                                        # (with the command that starts it) and keep trying; the
+                                        # robot stays stopped meanwhile [s]
 observation_channel: PAS_OBSERVATION    # observation_t out
 command_channel: PAS_VELOCITY_CMD       # velocity_cmd_t in
 heartbeat_channel: PAS_HEARTBEAT        # heartbeat_t in (logged, never trusted for safety)
 
 # ---- frames ---------------------------------------------------------------------------------------
-map_frame: map                          # fixed frame of pose, goal and grid (AMCL's map)
+map_frame: map                          # fixed frame of pose, goal and grid (AMCL's map); a goal
+                                        # in another frame, or with an empty frame_id, is refused
 base_frame: base_link                   # robot body; pose = TF map -> base_link
 
 # ---- policy input -------------------------------------------------------------------------------

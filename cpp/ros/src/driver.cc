@@ -1,9 +1,18 @@
 #include "pas_ros/driver.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <geometry_msgs/Twist.h>
 #include <nav_msgs/OccupancyGrid.h>
@@ -27,6 +36,47 @@ double percentile(std::vector<double> v, double q) {
   const std::size_t i = static_cast<std::size_t>(pos);
   const double f = pos - i;
   return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+// Host and port of a "tcpq://HOST:PORT" URL, with liblcm's defaults (127.0.0.1, 7700); port 0
+// for any other provider.
+std::pair<std::string, int> tcpq_endpoint(const std::string& url) {
+  const std::string scheme = "tcpq://";
+  if (url.compare(0, scheme.size(), scheme) != 0) return {"", 0};
+  std::string rest = url.substr(scheme.size());
+  rest = rest.substr(0, rest.find('?'));
+  const auto colon = rest.find(':');
+  const std::string host = colon == 0 || rest.empty() ? "127.0.0.1" : rest.substr(0, colon);
+  const int port = colon == std::string::npos ? 7700 : std::atoi(rest.c_str() + colon + 1);
+  return {host, port > 0 && port < 65536 ? port : 7700};
+}
+
+// Whether something accepts TCP connections on host:port within 200 ms. liblcm's tcpq provider
+// prints three lines to stderr at every failed attempt; probing first keeps the driver quiet
+// while it waits for the hub.
+bool port_accepts(const std::string& host, int port) {
+  addrinfo hints{}, *res = nullptr;
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = SOCK_STREAM;
+  if (getaddrinfo(host.c_str(), std::to_string(port).c_str(), &hints, &res) != 0 || !res)
+    return false;
+  bool ok = false;
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd >= 0) {
+    fcntl(fd, F_SETFL, fcntl(fd, F_GETFL, 0) | O_NONBLOCK);
+    if (connect(fd, res->ai_addr, res->ai_addrlen) == 0) {
+      ok = true;
+    } else if (errno == EINPROGRESS) {
+      pollfd pfd{fd, POLLOUT, 0};
+      int err = 0;
+      socklen_t len = sizeof err;
+      ok = poll(&pfd, 1, 200) == 1 && getsockopt(fd, SOL_SOCKET, SO_ERROR, &err, &len) == 0 &&
+           err == 0;
+    }
+    close(fd);
+  }
+  freeaddrinfo(res);
+  return ok;
 }
 
 }  // namespace
@@ -187,17 +237,9 @@ Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
       stack_(p_.grid, p_.laser, p_.grid_frames),
       beams_(p_.laser.num_beams),
       stack_buf_(static_cast<std::size_t>(p_.grid_frames) * p_.grid.num_cells()) {
-  // The hub may start after us (roslaunch starts nodes together): retry for lcm_connect_timeout.
-  const auto give_up = Clock::now() + std::chrono::duration<double>(p_.lcm_connect_timeout);
-  for (;;) {
-    lcm_ = std::make_unique<lcm::LCM>(p_.lcm_url);
-    if (lcm_->good()) break;
-    if (Clock::now() > give_up || !ros::ok())
-      throw std::runtime_error("cannot open LCM " + p_.lcm_url);
-    std::this_thread::sleep_for(std::chrono::milliseconds(250));
-  }
-  lcm_->subscribe(p_.command_channel, &Driver::on_lcm_command, this);
-  lcm_->subscribe(p_.heartbeat_channel, &Driver::on_lcm_heartbeat, this);
+  // The LCM link is made (and remade) by the LCM thread: the hub may start after us (roslaunch
+  // starts nodes together) or not at all; until it answers, no observation goes out, so no
+  // command comes back and the robot stays stopped.
   if (!p_.latency_log.empty()) {
     latency_log_.open(p_.latency_log);
     latency_log_ << "obs_seq,scan_stamp,scan_to_obs_ms,obs_to_cmd_ms,scan_to_cmd_ms,"
@@ -251,10 +293,75 @@ double Driver::steady_now() const {
   return std::chrono::duration<double>(Clock::now() - t0_).count();
 }
 
+std::string Driver::start_commands() const {
+  const int port = tcpq_endpoint(p_.lcm_url).second;
+  const std::string infer = "python -m pas.infer --model " +
+                            (p_.model.empty() ? std::string("policy.ts") : p_.model) +
+                            " --lcm-url " + p_.lcm_url;
+  if (port == 0) return infer;
+  return "python -m pas.lcm_tools hub --port " + std::to_string(port) + " (or rosrun pas_ros "
+         "pas_lcm_hub " + std::to_string(port) + "), then " + infer;
+}
+
+bool Driver::connect_lcm() {
+  const auto [host, port] = tcpq_endpoint(p_.lcm_url);
+  if (port != 0 && !port_accepts(host, port)) return false;
+  auto link = std::make_unique<lcm::LCM>(p_.lcm_url);
+  if (!link->good()) return false;
+  link->subscribe(p_.command_channel, &Driver::on_lcm_command, this);
+  link->subscribe(p_.heartbeat_channel, &Driver::on_lcm_heartbeat, this);
+  std::lock_guard<std::mutex> lock(mu_);
+  lcm_ = std::move(link);
+  lcm_up_ = true;
+  lcm_up_since_ = steady_now();
+  if (warned_no_hub_) ROS_INFO("pas_driver: LCM hub at %s connected", p_.lcm_url.c_str());
+  warned_no_hub_ = false;
+  return true;
+}
+
+void Driver::drop_lcm() {
+  std::lock_guard<std::mutex> lock(mu_);
+  lcm_up_ = false;
+  lcm_.reset();
+  lcm_down_since_ = steady_now();
+  warned_no_hub_ = true;  // said here, once, until it is back
+  ROS_WARN("pas_driver: lost the LCM hub at %s; the robot stops (no commands) until it is back: "
+           "%s", p_.lcm_url.c_str(), start_commands().c_str());
+}
+
+void Driver::check_inference_locked(double now) {
+  // Silent for the grace period since the link came up, or since the last heartbeat.
+  const double silent = now - std::max(lcm_up_since_, last_heartbeat_);
+  if (!lcm_up_ || warned_no_infer_ || silent <= p_.lcm_connect_timeout) return;
+  warned_no_infer_ = true;
+  ROS_WARN("pas_driver: no inference process on %s (no heartbeat on %s for %.0f s); the robot "
+           "stays stopped. Start it: python -m pas.infer --model %s --lcm-url %s",
+           p_.lcm_url.c_str(), p_.heartbeat_channel.c_str(), silent,
+           p_.model.empty() ? "policy.ts" : p_.model.c_str(), p_.lcm_url.c_str());
+}
+
 void Driver::lcm_loop() {
+  const bool tcpq = tcpq_endpoint(p_.lcm_url).second != 0;
+  lcm_down_since_ = steady_now();
   while (running_ && ros::ok()) {
-    // handleTimeout returns < 0 on error (e.g. hub restart); back off briefly and go on.
-    if (lcm_->handleTimeout(50) < 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (!lcm_up_) {  // only this thread sets it
+      if (connect_lcm()) continue;
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!warned_no_hub_ && steady_now() - lcm_down_since_ > p_.lcm_connect_timeout) {
+        warned_no_hub_ = true;
+        ROS_WARN("pas_driver: %s %s after %.0f s; the robot stays stopped. Start it: %s",
+                 tcpq ? "no LCM hub at" : "cannot open LCM", p_.lcm_url.c_str(),
+                 p_.lcm_connect_timeout, start_commands().c_str());
+      }
+      // fall through to the sleep below, with the lock released first
+    } else if (lcm_->handleTimeout(50) >= 0) {
+      std::lock_guard<std::mutex> lock(mu_);
+      check_inference_locked(steady_now());
+      continue;
+    } else if (tcpq) {  // the hub went away: back to quiet probing
+      drop_lcm();
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(lcm_up_ ? 50 : 250));
   }
 }
 
@@ -295,7 +402,9 @@ void Driver::on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg) {
   if (!std::isfinite(pos.x) || !std::isfinite(pos.y) || !std::isfinite(pos.z) ||
       !finite_quat(msg->pose.orientation))
     why = "non-finite";
-  else if (!fr.empty() && fr != p_.map_frame)
+  else if (fr.empty())  // ambiguous: a map goal, or one relative to the robot?
+    why = "empty header.frame_id; give it as '" + p_.map_frame + "'";
+  else if (fr != p_.map_frame)
     why = "frame '" + fr + "' is not " + p_.map_frame;
   const auto base = lookup(p_.base_frame);
   if (why.empty() && base && std::hypot(pos.x - base->x, pos.y - base->y) > p_.max_goal_distance)
@@ -418,8 +527,10 @@ void Driver::send_observation_locked(const sensor_msgs::LaserScan& scan, const P
   o.rows = o.cols = p_.grid.size;
   o.num_cells = static_cast<std::int32_t>(stack_buf_.size());
   o.grid.assign(stack_buf_.begin(), stack_buf_.end());
-  lcm_->publish(p_.observation_channel, &o);
-  gate_.note_observation(o.seq, o.utime, steady_now());
+  if (lcm_up_) {
+    lcm_->publish(p_.observation_channel, &o);
+    gate_.note_observation(o.seq, o.utime, steady_now());
+  }
   timing_[o.seq].sent = steady_now();
   while (timing_.size() > 64) timing_.erase(timing_.begin());
 
@@ -502,6 +613,17 @@ void Driver::on_lcm_heartbeat(const lcm::ReceiveBuffer* rbuf, const std::string&
     lcm_rejects_.add(e);
     return;
   }
+  last_heartbeat_ = steady_now();
+  if (warned_no_infer_) ROS_INFO("pas_driver: inference process on %s is back", p_.lcm_url.c_str());
+  warned_no_infer_ = false;
+  const bool same_kinematics = (m.kinematics == 1) == p_.gate.unicycle;
+  if (!same_kinematics && !warned_kinematics_)
+    ROS_ERROR("pas_driver: the inference process runs a %s policy, this driver is %s: its "
+              "commands are refused and the robot stays stopped; give pas.infer the driver's "
+              "model (%s)", m.kinematics == 1 ? "unicycle" : "holonomic",
+              p_.gate.unicycle ? "unicycle" : "holonomic",
+              p_.model.empty() ? "no model parameter set" : p_.model.c_str());
+  warned_kinematics_ = !same_kinematics;
   if (m.state != infer_state_) {
     static const char* names[] = {"starting", "warming up", "ready", "error"};
     ROS_INFO("pas_driver: inference process %s (answered %lld, rejected %lld, p99 %.1f ms)",

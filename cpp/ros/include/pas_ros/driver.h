@@ -39,7 +39,10 @@ namespace pas_ros {
 
 struct DriverParams {
   std::string lcm_url = "tcpq://127.0.0.1:7700";
-  double lcm_connect_timeout = 15.0;  // keep trying to reach the LCM hub this long at start [s]
+  // Grace for the LCM hub and the inference process [s]: when the hub cannot be reached, or no
+  // heartbeat arrives, for this long, the driver says so once (with the command that starts the
+  // missing piece) and keeps trying; the robot stays stopped meanwhile.
+  double lcm_connect_timeout = 15.0;
   std::string observation_channel = "PAS_OBSERVATION";
   std::string command_channel = "PAS_VELOCITY_CMD";
   std::string heartbeat_channel = "PAS_HEARTBEAT";
@@ -87,6 +90,10 @@ class Driver {
   void on_lcm_command(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_lcm_heartbeat(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void lcm_loop();
+  bool connect_lcm();                  // quiet for tcpq: probes the hub's port first
+  void drop_lcm();                     // after the tcpq hub went away
+  void check_inference_locked(double now);  // the one-time "no inference process" line
+  std::string start_commands() const;  // how to start the hub and pas.infer for this driver
 
   // Pose of `frame` in the map frame at the latest time: (x, y, yaw, stamp); nullopt if unknown.
   struct Pose2 {
@@ -106,7 +113,7 @@ class Driver {
   ros::WallTimer timer_;
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;
-  std::unique_ptr<lcm::LCM> lcm_;
+  std::unique_ptr<lcm::LCM> lcm_;  // replaced by the LCM thread only, under mu_
   std::thread lcm_thread_;
   std::atomic<bool> running_{true};
 
@@ -140,6 +147,12 @@ class Driver {
   std::uint64_t bad_scans_ = 0, bad_goals_ = 0;
   int infer_state_ = -1;
   bool warned_watchdog_ = false;
+  // The LCM link: each missing piece is reported once, and again only after it came back.
+  bool lcm_up_ = false;             // lcm_ is connected and subscribed: observations go out
+  double lcm_down_since_ = 0.0;     // steady time the link went (or started) down
+  double lcm_up_since_ = 0.0;
+  double last_heartbeat_ = -1e9;    // steady time of the newest valid heartbeat
+  bool warned_no_hub_ = false, warned_no_infer_ = false, warned_kinematics_ = false;
 };
 
 }  // namespace pas_ros
