@@ -5,25 +5,32 @@
        roslaunch launch/sim.launch model:=$PWD/policy.ts kinematics:=holonomic
 
      The driver takes its grid, time step and kinematics from the model; kinematics must be the
-     model's (it also sets up the fake robot): pas_driver refuses a mismatch at start-up, and
-     roslaunch stops (the driver is required). Without model (with_infer:=false), the driver
-     uses the defaults of launch/driver_params.yaml. -->
+     model's (it also sets up the fake robot): pas_driver and pas.infer each refuse a mismatch at
+     start-up with one line, and roslaunch stops (the driver is required). Without model
+     (with_infer:=false), the driver uses the defaults of launch/driver_params.yaml.
+
+     The fake robot publishes its episode goal once at start (auto_goal, default true), so the
+     chain runs hands-free; with auto_goal:=false the robot waits for a goal, e.g. RViz's
+     "2D Nav Goal" or `rostopic pub -1 /move_base_simple/goal geometry_msgs/PoseStamped
+     "{header: {frame_id: map}, pose: {position: {x: 2.0, y: 1.0}, orientation: {w: 1.0}}}"`.
+     roslaunch's ros-args option lists every argument with its default. -->
 <launch>
-  <arg name="model" default="" doc="TorchScript policy written by python -m pas.export"/>
-  <arg name="with_infer" default="true" doc="start pas.infer here (false: start it yourself)"/>
-  <arg name="kinematics" default="holonomic" doc="holonomic (paper robot) or unicycle (Turtlebot)"/>
-  <arg name="lcm_port" default="7700" doc="lcm hub port on 127.0.0.1"/>
-  <arg name="with_hub" default="true" doc="start the lcm hub here"/>
-  <arg name="seed" default="1000" doc="fake robot episode seed"/>
-  <arg name="start_half_width" default="5.0" doc="robot start ~ U[-w, w)^2 [m]"/>
-  <arg name="min_start_goal_dist" default="6.0" doc="[m]"/>
-  <arg name="publish_detections" default="true" doc="false: the driver's cluster detector"/>
-  <arg name="trace" default="" doc="fake robot ground-truth CSV"/>
-  <arg name="latency_log" default="" doc="driver latency CSV"/>
-  <arg name="holonomic" value="$(eval kinematics == 'holonomic')"/>
-  <arg name="max_linear_speed" default="$(eval 2.0 if holonomic else 0.5)"/>
-  <arg name="max_linear_accel" default="$(eval 2.0 if holonomic else 0.8)"/>
-  <arg name="person_radius" default="$(eval 0.35 if holonomic else 0.3)"/>
+  <arg name="model" default="" doc="TorchScript policy written by python -m pas.export, given to the driver and pas.infer (default empty: the driver uses its default grid, start pas.infer yourself)"/>
+  <arg name="with_infer" default="true" doc="start pas.infer here (default true; false: start it yourself, e.g. to kill it in a test)"/>
+  <arg name="kinematics" default="holonomic" doc="holonomic (paper robot, the default) or unicycle (Turtlebot); must be the model's: the driver and pas.infer refuse another at start-up"/>
+  <arg name="lcm_port" default="7700" doc="lcm hub port on 127.0.0.1 (default 7700)"/>
+  <arg name="with_hub" default="true" doc="start the lcm hub here (default true)"/>
+  <arg name="seed" default="1000" doc="fake robot episode seed: start, goal and crowd (default 1000)"/>
+  <arg name="start_half_width" default="5.0" doc="fake robot start ~ U[-w, w)^2 [m] (default 5.0)"/>
+  <arg name="min_start_goal_dist" default="6.0" doc="fake robot goal at least this far from the start [m] (default 6.0)"/>
+  <arg name="auto_goal" default="true" doc="the fake robot publishes its episode goal once, latched, on move_base_simple/goal, so the robot drives off without RViz (default true; false: give goals yourself)"/>
+  <arg name="publish_detections" default="true" doc="fake robot publishes DR-SPAAM-like detections (default true; false: the driver's cluster detector)"/>
+  <arg name="trace" default="" doc="fake robot ground-truth CSV (default empty: none)"/>
+  <arg name="latency_log" default="" doc="driver latency CSV (default empty: none)"/>
+  <arg name="holonomic" value="$(eval kinematics == 'holonomic')" doc="derived from kinematics, not settable"/>
+  <arg name="max_linear_speed" default="$(eval 2.0 if holonomic else 0.5)" doc="driver and fake robot speed limit [m/s] (default 2.0 holonomic, 0.5 unicycle)"/>
+  <arg name="max_linear_accel" default="$(eval 2.0 if holonomic else 0.8)" doc="driver acceleration limit [m/s^2] (default 2.0 holonomic, 0.8 unicycle)"/>
+  <arg name="person_radius" default="$(eval 0.35 if holonomic else 0.3)" doc="disk the driver paints per detection [m] (default 0.35 holonomic, 0.3 unicycle)"/>
 
   <node if="$(arg with_hub)" pkg="pas_ros" type="pas_lcm_hub" name="lcm_hub"
         args="$(arg lcm_port)" required="true"/>
@@ -36,6 +43,7 @@
     <param name="robot_max_speed" value="$(arg max_linear_speed)"/>
     <param name="base_max_accel" value="$(eval 1.0 if holonomic else 0.4)"/>
     <param name="publish_detections" value="$(arg publish_detections)"/>
+    <param name="publish_goal" value="$(arg auto_goal)"/>
     <param name="trace_path" value="$(arg trace)"/>
     <remap from="detections" to="dr_spaam_detections"/>
   </node>
@@ -53,5 +61,5 @@
   </node>
 
   <node if="$(arg with_infer)" pkg="pas_ros" type="pas_infer" name="pas_infer" output="screen"
-        args="--model $(arg model) --lcm-url tcpq://127.0.0.1:$(arg lcm_port)"/>
+        args="--model $(arg model) --kinematics $(arg kinematics) --lcm-url tcpq://127.0.0.1:$(arg lcm_port)"/>
 </launch>

@@ -2,18 +2,22 @@
      Expects the robot bring-up (Kobuki base + velocity mux, RPLIDAR A3 on `scan`), AMCL on a
      map (TF map -> odom -> base_link), optionally DR-SPAAM publishing /dr_spaam_detections, and
      ROS_PACKAGE_PATH including <build>/ros (package pas_ros). Goals come from RViz's
-     "2D Nav Goal" (move_base_simple/goal). Example:
+     "2D Nav Goal" (move_base_simple/goal) in the map frame; a goal with an empty frame_id is
+     refused with one warning. A holonomic policy is refused at start-up by pas_driver and
+     pas.infer, each with one line, and roslaunch stops. Example:
 
-       roslaunch launch/turtlebot2i.launch model:=$HOME/policy.ts -->
+       roslaunch launch/turtlebot2i.launch model:=$HOME/policy.ts
+
+     roslaunch's ros-args option lists every argument with its default. -->
 <launch>
-  <arg name="model" doc="TorchScript policy written by python -m pas.export (unicycle)"/>
-  <arg name="lcm_port" default="7700" doc="lcm hub port on 127.0.0.1"/>
-  <arg name="cmd_vel" default="/cmd_vel_mux/input/navi" doc="the velocity mux input"/>
-  <arg name="scan" default="scan"/>
-  <arg name="odom" default="odom"/>
-  <arg name="detections" default="/dr_spaam_detections"/>
-  <arg name="with_infer" default="true"/>
-  <arg name="latency_log" default=""/>
+  <arg name="model" doc="TorchScript policy written by python -m pas.export for the unicycle (required, no default); the driver and pas.infer refuse a holonomic one at start-up"/>
+  <arg name="lcm_port" default="7700" doc="lcm hub port on 127.0.0.1 (default 7700)"/>
+  <arg name="cmd_vel" default="/cmd_vel_mux/input/navi" doc="where the driver's Twist goes (default /cmd_vel_mux/input/navi, the velocity mux input)"/>
+  <arg name="scan" default="scan" doc="the RPLIDAR's LaserScan topic (default scan)"/>
+  <arg name="odom" default="odom" doc="the Kobuki's Odometry topic (default odom)"/>
+  <arg name="detections" default="/dr_spaam_detections" doc="DR-SPAAM's PoseArray (default /dr_spaam_detections; without it the driver's cluster detector is used)"/>
+  <arg name="with_infer" default="true" doc="start pas.infer here (default true; false: start it yourself with --kinematics unicycle)"/>
+  <arg name="latency_log" default="" doc="driver latency CSV (default empty: none)"/>
 
   <node pkg="pas_ros" type="pas_lcm_hub" name="lcm_hub" args="$(arg lcm_port)" required="true"/>
 
@@ -30,5 +34,5 @@
   </node>
 
   <node if="$(arg with_infer)" pkg="pas_ros" type="pas_infer" name="pas_infer" output="screen"
-        args="--model $(arg model) --lcm-url tcpq://127.0.0.1:$(arg lcm_port)"/>
+        args="--model $(arg model) --kinematics unicycle --lcm-url tcpq://127.0.0.1:$(arg lcm_port)"/>
 </launch>

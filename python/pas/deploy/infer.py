@@ -4,7 +4,9 @@
 
 Start-up, in this order, refusing cleanly (exit status 2, one line on stderr) at any failure:
 the sha256 beside the file must match; the metadata (read from the archive without running it)
-must be complete; ``torch.jit.load``; a probe forward pass with the metadata's shapes must return a
+must be complete and agree with what the driver expects (``--kinematics``, ``--time-step``,
+``--grid-frames``, ``--grid-size``, ``--grid-resolution``, each optional, named like the driver's
+parameters; the launch files pass the driver's kinematics); ``torch.jit.load``; a probe forward pass with the metadata's shapes must return a
 finite (1, 2) action and a hidden state of the declared size; then ~20 warm-up calls (TorchScript's
 first calls are slow) while the heartbeat says "warming up"; then "ready".
 
@@ -44,7 +46,7 @@ import numpy as np
 from pas.deploy import lcm_msgs as M
 from pas.deploy.export import ModelFileError, verify_model_file
 
-__all__ = ["PolicyRunner", "action_to_command", "InferenceNode", "main"]
+__all__ = ["PolicyRunner", "action_to_command", "check_expected", "InferenceNode", "main"]
 
 STATE_STARTING, STATE_WARMING, STATE_READY, STATE_ERROR = 0, 1, 2, 3
 MISMATCH_LOG_PERIOD = 5.0  # [s] between log lines about observations that do not fit the model
@@ -80,15 +82,44 @@ def action_to_command(kinematics: str, action, obs, limits: dict) -> tuple[float
     return 0.0, 0.0, v, dth / dt
 
 
-class PolicyRunner:
-    """A verified, loaded and warmed-up TorchScript policy with its recurrent state."""
+def check_expected(meta: dict, expected: dict, where: str = "model") -> None:
+    """Raises ModelFileError, one line naming every mismatch, when the metadata differs from
+    ``expected`` (keys kinematics, time_step, grid_frames, grid_size, grid_resolution; None or
+    absent: not checked). The driver words its own start-up refusal the same way."""
+    g = meta["grid"]
+    model = {"kinematics": meta["kinematics"], "time_step": float(meta["limits"]["time_step"]),
+             "grid_frames": int(g["frames"]), "grid_size": int(g["rows"]),
+             "grid_resolution": float(g["resolution"])}
+    bad = []
+    for key, theirs in model.items():
+        mine = expected.get(key)
+        if mine is None:
+            continue
+        same = mine == theirs if isinstance(mine, (str, int)) else abs(mine - theirs) < 1e-6
+        if not same:
+            bad.append(f"{key} {mine:g} (driver) vs {theirs:g} (model)" if key != "kinematics"
+                       else f"{key} {mine} (driver) vs {theirs} (model)")
+    if bad:
+        raise ModelFileError(
+            f"{where} ({meta.get('method')}, {meta['kinematics']}, grid {g['frames']} x "
+            f"{g['rows']} x {g['cols']} at {float(g['resolution']):g} m) does not match the "
+            f"driver: {', '.join(bad)}; give the driver and pas.infer the same policy, or export "
+            f"one for this robot")
 
-    def __init__(self, model_path: str | Path, threads: int = 1):
+
+class PolicyRunner:
+    """A verified, loaded and warmed-up TorchScript policy with its recurrent state.
+
+    ``expect``: what the driver will send (see ``check_expected``), checked before the model
+    is loaded."""
+
+    def __init__(self, model_path: str | Path, threads: int = 1, expect: dict | None = None):
         import torch
 
         self.torch = torch
         torch.set_num_threads(max(1, int(threads)))
         self.sha256, self.meta = verify_model_file(model_path)
+        check_expected(self.meta, expect or {}, str(model_path))
         try:
             self.module = torch.jit.load(str(model_path), map_location="cpu").eval()
         except Exception as e:  # noqa: BLE001 - any load failure is a refusal
@@ -346,6 +377,14 @@ def main(argv=None) -> int:
                     help="LCM provider URL (tcpq://127.0.0.1:PORT with the lcm hub, or memq://)")
     ap.add_argument("--lcm-connect-timeout", type=float, default=15.0,
                     help="keep trying to reach the LCM hub this long at start [s]")
+    ap.add_argument("--kinematics", choices=("unicycle", "holonomic"), default=None,
+                    help="the driver's kinematics: refuse a model trained for the other")
+    ap.add_argument("--time-step", type=float, default=None,
+                    help="the driver's observation period [s]: refuse a model of another")
+    ap.add_argument("--grid-frames", type=int, default=None, help="the driver's grid frames")
+    ap.add_argument("--grid-size", type=int, default=None, help="the driver's cells per side")
+    ap.add_argument("--grid-resolution", type=float, default=None,
+                    help="the driver's grid resolution [m per cell]")
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     ap.add_argument("--keepalive-rate", type=float, default=20.0,
                     help="repeat the current answer at this rate [Hz]")
@@ -357,7 +396,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     try:
-        runner = PolicyRunner(args.model, threads=args.threads)
+        runner = PolicyRunner(args.model, threads=args.threads, expect={
+            "kinematics": args.kinematics, "time_step": args.time_step,
+            "grid_frames": args.grid_frames, "grid_size": args.grid_size,
+            "grid_resolution": args.grid_resolution})
     except ModelFileError as e:
         print(f"pas.infer: refusing the model: {e}", file=sys.stderr)
         return 2
@@ -370,7 +412,11 @@ def main(argv=None) -> int:
             break
         except Exception as e:  # noqa: BLE001
             if time.monotonic() > give_up:
-                print(f"pas.infer: cannot open LCM {args.lcm_url}: {e}", file=sys.stderr)
+                port = args.lcm_url.rpartition(":")[2] if args.lcm_url.startswith("tcpq://") \
+                    else ""
+                hint = (f"; start the hub: python -m pas.lcm_tools hub --port {port}"
+                        if port.isdigit() else "")
+                print(f"pas.infer: cannot open LCM {args.lcm_url}: {e}{hint}", file=sys.stderr)
                 return 3
             time.sleep(0.25)
     node = InferenceNode(runner, lc, args.keepalive_rate, args.hold, args.heartbeat_rate)
