@@ -157,6 +157,8 @@ void DriverParams::validate() const {
       "command_timeout + 1 / publish_rate <= 0.25 s (the 250 ms stop promise)");
   for (double t : {scan_timeout, odom_timeout, tf_timeout, detections_timeout})
     req(std::isfinite(t) && t > 0, "scan/odom/tf/detections timeouts > 0");
+  req(std::isfinite(lcm_connect_timeout) && lcm_connect_timeout >= 0,
+      "lcm_connect_timeout >= 0");
   req(std::isfinite(goal_tolerance) && goal_tolerance > 0, "goal_tolerance > 0");
   req(std::isfinite(max_goal_distance) && max_goal_distance > 0, "max_goal_distance > 0");
 }
