@@ -367,9 +367,11 @@ void Driver::lcm_loop() {
   }
 }
 
-std::optional<Driver::Pose2> Driver::lookup(const std::string& frame) {
+std::optional<Driver::Pose2> Driver::lookup(const std::string& frame, const ros::Time& at) {
   try {
-    const auto t = tf_buffer_.lookupTransform(p_.map_frame, frame, ros::Time(0));
+    const ros::Time when =
+        !at.isZero() && tf_buffer_.canTransform(p_.map_frame, frame, at) ? at : ros::Time(0);
+    const auto t = tf_buffer_.lookupTransform(p_.map_frame, frame, when);
     const auto& tr = t.transform.translation;
     if (!std::isfinite(tr.x) || !std::isfinite(tr.y) || !finite_quat(t.transform.rotation))
       return std::nullopt;
@@ -448,13 +450,14 @@ void Driver::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg) {
   }
   last_scan_ = now;
   if (!goal_active_) return;
+  const auto base = lookup(p_.base_frame, msg->header.stamp);
+  if (base && reached_goal_locked(*base, now)) return;
   // Observations every time_step on the scan clock: the first scan at or after the due time
   // (half a scan period early is on time).
   const double period = msg->scan_time > 0 && std::isfinite(msg->scan_time) ? msg->scan_time : 0.1;
   if (!next_obs_due_.isZero() && msg->header.stamp.toSec() < next_obs_due_.toSec() - period / 2)
     return;
-  const auto base = lookup(p_.base_frame);
-  const auto laser = lookup(msg->header.frame_id);
+  const auto laser = lookup(msg->header.frame_id, msg->header.stamp);
   if (!base || !laser) {
     ROS_WARN_THROTTLE(2.0, "pas_driver: no TF %s -> %s / %s", p_.map_frame.c_str(),
                       p_.base_frame.c_str(), msg->header.frame_id.c_str());
@@ -464,12 +467,6 @@ void Driver::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg) {
   tf_ok_ = true;
   pose_yaw_ = base->yaw;
   if (!inputs_ok_locked(now)) return;  // stale odometry or TF: no observation, no command
-  if (std::hypot(base->x - goal_x_, base->y - goal_y_) < p_.goal_tolerance) {
-    ROS_INFO("pas_driver: goal (%.2f, %.2f) reached", goal_x_, goal_y_);
-    goal_active_ = false;
-    gate_.stop(now);
-    return;
-  }
   // Next due time: one period on; after a gap of more than a period, restart the schedule.
   const double t = msg->header.stamp.toSec();
   const double due = next_obs_due_.toSec();
@@ -486,7 +483,7 @@ void Driver::send_observation_locked(const sensor_msgs::LaserScan& scan, const P
   // People: fresh PoseArray detections in the map frame, else the built-in detector.
   std::vector<pas::Circle> people;
   if (detections_ && now - detections_time_ <= p_.detections_timeout) {
-    const auto df = lookup(detections_->header.frame_id);
+    const auto df = lookup(detections_->header.frame_id, detections_->header.stamp);
     if (df) {
       const double c = std::cos(df->yaw), s = std::sin(df->yaw);
       for (const auto& ps : detections_->poses) {
@@ -551,6 +548,15 @@ void Driver::send_observation_locked(const sensor_msgs::LaserScan& scan, const P
     to_occupancy_values(stack_.newest(), p_.grid.num_cells(), g.data.data());
     grid_pub_.publish(g);
   }
+}
+
+bool Driver::reached_goal_locked(const Pose2& base, double now) {
+  if (!goal_active_ || std::hypot(base.x - goal_x_, base.y - goal_y_) >= p_.goal_tolerance)
+    return false;
+  ROS_INFO("pas_driver: goal (%.2f, %.2f) reached", goal_x_, goal_y_);
+  goal_active_ = false;
+  gate_.stop(now);
+  return true;
 }
 
 bool Driver::inputs_ok_locked(double now) {
@@ -655,12 +661,14 @@ void Driver::publish_locked(double now) {
 void Driver::on_timer(const ros::WallTimerEvent&) {
   const auto base = lookup(p_.base_frame);
   std::lock_guard<std::mutex> lock(mu_);
+  const double now = steady_now();
   if (base) {
     last_tf_stamp_ = base->stamp;
     tf_ok_ = true;
     pose_yaw_ = base->yaw;
+    reached_goal_locked(*base, now);
   }
-  publish_locked(steady_now());
+  publish_locked(now);
 }
 
 }  // namespace pas_ros

@@ -46,7 +46,7 @@ import numpy as np
 from pas.deploy import lcm_msgs as M
 from pas.deploy.export import ModelFileError, verify_model_file
 
-__all__ = ["PolicyRunner", "action_to_command", "check_expected", "InferenceNode", "main"]
+__all__ = ["PolicyRunner", "action_to_command", "check_expected", "state_vector", "InferenceNode", "main"]
 
 STATE_STARTING, STATE_WARMING, STATE_READY, STATE_ERROR = 0, 1, 2, 3
 MISMATCH_LOG_PERIOD = 5.0  # [s] between log lines about observations that do not fit the model
@@ -80,6 +80,16 @@ def action_to_command(kinematics: str, action, obs, limits: dict) -> tuple[float
     dth = min(max(a1, -mdth), mdth)
     v = min(max(obs.v + dv, -vmax), vmax)
     return 0.0, 0.0, v, dth / dt
+
+
+def state_vector(kinematics: str, obs) -> np.ndarray:
+    """The policy's robot state s^R from an observation_t, as the core env lays it out:
+    (x - g_x, y - g_y, v_x, v_y) [m, m/s] in the map frame, float32; a unicycle adds heading
+    [rad], v [m/s] and omega [rad/s]."""
+    s = [obs.x - obs.goal_x, obs.y - obs.goal_y, obs.vx, obs.vy]
+    if kinematics == "unicycle":
+        s += [obs.theta, obs.v, obs.omega]
+    return np.asarray(s, np.float32)
 
 
 def check_expected(meta: dict, expected: dict, where: str = "model") -> None:
@@ -196,10 +206,7 @@ class PolicyRunner:
                 f"time step {obs.time_step:g} s, {kin}")
 
     def state_vector(self, obs) -> np.ndarray:
-        s = [obs.x - obs.goal_x, obs.y - obs.goal_y, obs.vx, obs.vy]
-        if self.kinematics == "unicycle":
-            s += [obs.theta, obs.v, obs.omega]
-        return np.asarray(s, np.float32)
+        return state_vector(self.kinematics, obs)
 
     def step(self, obs) -> np.ndarray:
         torch = self.torch

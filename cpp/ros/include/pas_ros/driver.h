@@ -100,7 +100,13 @@ class Driver {
     double x, y, yaw;
     ros::Time stamp;
   };
-  std::optional<Pose2> lookup(const std::string& frame);
+  // At time `at` when TF has it (a scan's own stamp: the grid is centred where the robot was when
+  // the scan was taken, as in the core env), else at the latest time.
+  std::optional<Pose2> lookup(const std::string& frame, const ros::Time& at = ros::Time(0));
+  // Ends the episode (stops the robot) when `base` is within goal_tolerance of the goal. Checked
+  // on every scan and timer tick, not only at observations: at 2 m/s the robot moves 0.5 m per
+  // 0.25 s time step and would pass through the tolerance between two observations.
+  bool reached_goal_locked(const Pose2& base, double now);
   bool inputs_ok_locked(double now);  // goal active, scan, odom and TF fresh
   void publish_locked(double now);     // gate output -> cmd_vel
   void send_observation_locked(const sensor_msgs::LaserScan& scan, const Pose2& base,
