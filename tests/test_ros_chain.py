@@ -1,7 +1,10 @@
 """The simulated deployment chain with real processes: roscore on 127.0.0.1, launch/sim.launch
 (fake robot + pas_driver + tcpq hub), and pas.infer started by the test so that it can kill it.
 
-Kinds: end-to-end tests (the robot reaches its goal; hostile LCM messages on both channels are
+The policy is the shipped learned one (docs/results/pas_vae, holonomic, exported here with
+``python -m pas.export``): it drives the fake robot through the crowd of episode seed 1000 on the
+grid stack the driver builds from the scan and the detections (tests/test_obs_parity.py shows that
+stack equals the core env's). Kinds: end-to-end tests (the robot reaches its goal; hostile LCM messages on both channels are
 rejected and counted and neither process dies; killing the inference process gives zero velocity
 within 250 ms of its last command, then zeros at >= 10 Hz for 1 s). cmd_vel is observed
 independently with ``rostopic echo`` (Debian's rospy), the robot's ground truth from the fake
@@ -29,6 +32,8 @@ pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[1]
 ZERO_HOLD = 1.0  # launch/driver_params.yaml: after a stop, zeros this long, then silence [s]
+SHIPPED = ROOT / "docs" / "results" / "pas_vae"  # the shipped holonomic learned policy
+SEED = 1000  # its test episode 1000: the core env's run reaches the goal in 12.5 s
 
 
 PKG = ros_package_dir()
@@ -39,9 +44,7 @@ if PKG is None or shutil.which("roscore") is None or shutil.which("roslaunch") i
 lcm = pytest.importorskip("lcm")
 torch = pytest.importorskip("torch")
 
-from pas.deploy import export as E  # noqa: E402
 from pas.deploy import lcm_msgs as M  # noqa: E402
-from pas.config import load_config  # noqa: E402
 from pas.deploy.lcm_tools import free_port, stop_process  # noqa: E402
 
 
@@ -107,8 +110,12 @@ def _read_trace(path: Path) -> list[dict]:
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("chain")
-    model = tmp / "goal.ts"
-    E.export_goal_seeker(load_config([]), model)
+    model = tmp / "pas_vae.ts"
+    export = subprocess.run([sys.executable, "-m", "pas.export", "--checkpoint", str(SHIPPED),
+                             "--out", str(model), "--parity-steps", "8"],
+                            env=dict(os.environ, PYTHONPATH=str(ROOT / "python")),
+                            capture_output=True, text=True, timeout=120)
+    assert export.returncode == 0, export.stderr[-2000:]
     ros_port, lcm_port = free_port(), free_port()
     env = dict(os.environ)
     env.update(ROS_MASTER_URI=f"http://127.0.0.1:{ros_port}", ROS_IP="127.0.0.1",
@@ -132,8 +139,8 @@ def chain(tmp_path_factory):
             time.sleep(0.3)
         procs["launch"] = subprocess.Popen(
             ["roslaunch", str(ROOT / "launch" / "sim.launch"), "with_infer:=false",
-             f"lcm_port:={lcm_port}", "kinematics:=holonomic", "seed:=1000",
-             "start_half_width:=3.0", "min_start_goal_dist:=3.0", f"trace:={state['trace']}",
+             f"lcm_port:={lcm_port}", "kinematics:=holonomic", f"seed:={SEED}",
+             f"model:={model}", f"trace:={state['trace']}",
              f"latency_log:={state['latency']}"],
             env=env, stdout=open(tmp / "launch.log", "w"), stderr=subprocess.STDOUT,
             start_new_session=True)
@@ -202,7 +209,8 @@ def test_chain_reaches_goal_despite_hostile_messages(chain):
     assert beats and beats[-1].rejected >= 3 * len(hostile), "pas.infer did not count them"
     log = (chain["tmp"] / "launch.log").read_text()
     assert "LCM command rejected" in log and "command refused" in log
-    assert best < 0.3, f"closest approach to the goal {best:.2f} m"
+    contacts = int(rows[-1]["contacts"]) if rows else -1
+    assert best < 0.3, f"closest approach to the goal {best:.2f} m ({contacts} contact ticks)"
     procs = chain["procs"]
     assert procs["infer"].poll() is None, "pas.infer died"
     assert procs["launch"].poll() is None, "a required node (driver or fake robot) died"
