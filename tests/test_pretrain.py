@@ -48,3 +48,13 @@ def test_a_flat_validation_loss_stops_the_run(tmp_path):
     # with a reachable threshold (any improvement) it goes on while the loss falls
     _, out = _fit(tmp_path, epochs=4, patience=2, min_delta=0.0)
     assert out["epochs_run"] >= 3
+
+
+def test_config_files_apply_in_order_like_pas_train():
+    from pas.learn.pretrain import cli_overrides, parse_args
+
+    args = parse_args(["--config", "configs/gt_vae_fast.yaml", "--config", "configs/turtlebot.yaml",
+                       "--out", "x", "--epochs", "3"])
+    cfg = load_config(args.config, cli_overrides(args))
+    assert cfg.env.grid.size == 50 and cfg.env.scenario.kinematics == "unicycle"
+    assert cfg.pretrain.epochs == 3 and cfg.pretrain.patience == 5

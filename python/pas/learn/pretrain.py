@@ -1,6 +1,7 @@
 """GT-VAE pre-training (SPEC section 4, upstream notes 4.7).
 
-    python -m pas.pretrain --config configs/gt_vae.yaml --out runs/gt_vae [--epochs N] [--device auto]
+    python -m pas.pretrain --config configs/gt_vae.yaml [--config MORE.yaml] --out runs/gt_vae
+        [--epochs N] [--device auto] [--set KEY=VALUE ...]
 
 1. Collect ground-truth grids G_t from episodes driven by the ORCA robot that sees every human
    (``pretrain.driver``; upstream: ORCA too), on three disjoint seed ranges: train / val / test
@@ -43,7 +44,9 @@ __all__ = ["collect_frames", "collect_gt_frames", "evaluate_vae", "fit_vae", "ma
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m pas.pretrain", description=__doc__.split("\n")[0])
-    p.add_argument("--config", required=True, help="YAML of overrides (configs/gt_vae.yaml)")
+    p.add_argument("--config", required=True, action="append",
+                   help="YAML of overrides (configs/gt_vae.yaml); repeatable, applied in order "
+                        "(e.g. configs/turtlebot.yaml for the unicycle variant's crowd)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--epochs", type=int, help="override pretrain.epochs")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
@@ -232,7 +235,7 @@ def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generato
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    cfg = load_config([args.config], cli_overrides(args))
+    cfg = load_config(args.config, cli_overrides(args))
     pc = cfg.pretrain
     out = Path(args.out)
     device = prepare_run(cfg, out, "pas.pretrain")
