@@ -27,6 +27,7 @@
   <arg name="publish_detections" default="true" doc="fake robot publishes DR-SPAAM-like detections (default true; false: the driver's cluster detector)"/>
   <arg name="trace" default="" doc="fake robot ground-truth CSV (default empty: none)"/>
   <arg name="latency_log" default="" doc="driver latency CSV (default empty: none)"/>
+  <arg name="core_timing" default="false" doc="play the core env's episode of seed: the crowd steps at the core's 0.25 s with one scan per step, and the world holds until the first command (default false: 20 Hz crowd, 10 Hz scans, starts at once)"/>
   <arg name="holonomic" value="$(eval kinematics == 'holonomic')" doc="derived from kinematics, not settable"/>
   <arg name="max_linear_speed" default="$(eval 2.0 if holonomic else 0.5)" doc="driver and fake robot speed limit [m/s] (default 2.0 holonomic, 0.5 unicycle)"/>
   <arg name="max_linear_accel" default="$(eval 2.0 if holonomic else 0.8)" doc="driver acceleration limit [m/s^2] (default 2.0 holonomic, 0.8 unicycle)"/>
@@ -44,6 +45,9 @@
     <param name="base_max_accel" value="$(eval 1.0 if holonomic else 0.4)"/>
     <param name="publish_detections" value="$(arg publish_detections)"/>
     <param name="publish_goal" value="$(arg auto_goal)"/>
+    <param name="sim_rate" value="$(eval 4.0 if core_timing else 20.0)"/>
+    <param name="scan_every" value="$(eval 1 if core_timing else 2)"/>
+    <param name="hold_until_command" value="$(arg core_timing)"/>
     <param name="trace_path" value="$(arg trace)"/>
     <remap from="detections" to="dr_spaam_detections"/>
   </node>

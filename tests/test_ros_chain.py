@@ -88,6 +88,20 @@ class TopicLog:
         _stop_group(self.proc, 5)
 
 
+def start_roscore(port: int, env: dict) -> subprocess.Popen:
+    """roscore on 127.0.0.1:port in its own process group, once it answers (stop: _stop_group)."""
+    proc = subprocess.Popen(["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    end = time.monotonic() + 30
+    while subprocess.run(["rosparam", "list"], env=env, capture_output=True,
+                         timeout=10).returncode != 0:
+        if time.monotonic() > end:
+            _stop_group(proc)
+            raise AssertionError("roscore did not come up")
+        time.sleep(0.3)
+    return proc
+
+
 def _connect(url, timeout=30.0):
     end = time.monotonic() + timeout
     while True:
@@ -129,14 +143,7 @@ def chain(tmp_path_factory):
     state = {"env": env, "url": url, "tmp": tmp, "trace": tmp / "trace.csv", "procs": procs,
              "latency": tmp / "latency.csv"}
     try:
-        procs["roscore"] = subprocess.Popen(["roscore", "-p", str(ros_port)], env=env,
-                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                            start_new_session=True)
-        end = time.monotonic() + 30
-        while subprocess.run(["rosparam", "list"], env=env, capture_output=True,
-                             timeout=10).returncode != 0:
-            assert time.monotonic() < end, "roscore did not come up"
-            time.sleep(0.3)
+        procs["roscore"] = start_roscore(ros_port, env)
         procs["launch"] = subprocess.Popen(
             ["roslaunch", str(ROOT / "launch" / "sim.launch"), "with_infer:=false",
              f"lcm_port:={lcm_port}", "kinematics:=holonomic", f"seed:={SEED}",

@@ -390,6 +390,7 @@ void Driver::on_odom(const nav_msgs::Odometry::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mu_);
   odom_ = *msg;
   last_odom_ = steady_now();
+  if (pending_ && msg->header.stamp >= pending_->msg->header.stamp) send_pending_locked();
 }
 
 void Driver::on_detections(const geometry_msgs::PoseArray::ConstPtr& msg) {
@@ -425,6 +426,7 @@ void Driver::on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg) {
   goal_y_ = pos.y;
   goal_active_ = true;
   ++episode_id_;
+  pending_.reset();
   stack_.reset();
   gate_.stop(now);  // the old goal's commands are void
   next_obs_due_ = ros::Time(0);
@@ -472,8 +474,19 @@ void Driver::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg) {
   const double due = next_obs_due_.toSec();
   next_obs_due_ = ros::Time(next_obs_due_.isZero() || t - due > p_.time_step ? t + p_.time_step
                                                                             : due + p_.time_step);
-  timing_[obs_seq_ + 1] = ObsTiming{msg->header.stamp, now, 0.0};
-  send_observation_locked(*msg, *base, *laser, s);
+  pending_ = PendingScan{msg, *base, *laser, std::move(s), now};
+  // The robot state needs the velocity at the scan's time: wait for that odometry (it may
+  // arrive just after the scan), at most odom_wait (then the newest is used).
+  if (odom_.header.stamp >= msg->header.stamp) send_pending_locked();
+}
+
+void Driver::send_pending_locked() {
+  if (!pending_) return;
+  const PendingScan p = std::move(*pending_);
+  pending_.reset();
+  if (!goal_active_) return;
+  timing_[obs_seq_ + 1] = ObsTiming{p.msg->header.stamp, p.receipt, 0.0};
+  send_observation_locked(*p.msg, p.base, p.laser, p.data);
 }
 
 void Driver::send_observation_locked(const sensor_msgs::LaserScan& scan, const Pose2& base,
@@ -668,6 +681,7 @@ void Driver::on_timer(const ros::WallTimerEvent&) {
     pose_yaw_ = base->yaw;
     reached_goal_locked(*base, now);
   }
+  if (pending_ && now - pending_->receipt > kOdomWait) send_pending_locked();
   publish_locked(now);
 }
 

@@ -76,6 +76,7 @@ FakeRobotParams FakeRobotParams::from_ros(const ros::NodeHandle& pnh) {
   pnh.param("cmd_timeout", p.cmd_timeout, p.cmd_timeout);
   pnh.param("publish_detections", p.publish_detections, p.publish_detections);
   pnh.param("publish_goal", p.publish_goal, p.publish_goal);
+  pnh.param("hold_until_command", p.hold_until_command, p.hold_until_command);
   pnh.param("map_frame", p.map_frame, p.map_frame);
   pnh.param("odom_frame", p.odom_frame, p.odom_frame);
   pnh.param("base_frame", p.base_frame, p.base_frame);
@@ -137,6 +138,10 @@ void FakeRobot::on_cmd(const geometry_msgs::Twist::ConstPtr& msg) {
 }
 
 void FakeRobot::on_tick(const ros::WallTimerEvent&) {
+  if (p_.hold_until_command && !have_cmd_) {  // the episode's first state, scanned again
+    publish_state(ros::Time::now(), true);
+    return;
+  }
   const double dt = 1.0 / p_.sim_rate;
   const double age = have_cmd_ ? (ros::WallTime::now() - cmd_time_).toSec() : 1e9;
   geometry_msgs::Twist c = age <= p_.cmd_timeout ? cmd_ : geometry_msgs::Twist();
@@ -205,10 +210,17 @@ void FakeRobot::publish_state(const ros::Time& stamp, bool with_scan) {
   sc.ranges = env_.scan();
   for (float& r : sc.ranges)
     if (r < sc.range_min) r = -std::numeric_limits<float>::infinity();  // REP-117: too close
+  // Detections first: the driver uses the newest PoseArray when the scan comes, and these carry
+  // the scan's stamp (a real detector's would come after its scan: one scan late).
+  if (p_.publish_detections) publish_detections(sc.header);
   scan_pub_.publish(sc);
-  if (!p_.publish_detections) return;
+}
+
+void FakeRobot::publish_detections(const std_msgs::Header& header) {
+  const auto& pos = env_.robot_position();
+  const double th = env_.robot_heading();
   geometry_msgs::PoseArray pa;
-  pa.header = sc.header;
+  pa.header = header;
   const double c = std::cos(th), s = std::sin(th);
   for (int h = 0; h < env_.num_humans(); ++h) {
     if (!env_.detected()[h]) continue;

@@ -112,6 +112,16 @@ class Driver {
   void send_observation_locked(const sensor_msgs::LaserScan& scan, const Pose2& base,
                                const Pose2& laser, const ScanData& data);
 
+  // A scan due as an observation, waiting for the odometry of its stamp.
+  struct PendingScan {
+    sensor_msgs::LaserScan::ConstPtr msg;
+    Pose2 base, laser;
+    ScanData data;
+    double receipt;  // steady time [s]
+  };
+  static constexpr double kOdomWait = 0.05;  // [s]; then the newest odometry is used
+  void send_pending_locked();
+
   DriverParams p_;
   ros::NodeHandle nh_, pnh_;
   ros::Subscriber scan_sub_, det_sub_, odom_sub_, goal_sub_;
@@ -139,6 +149,7 @@ class Driver {
   bool tf_ok_ = false;
   double pose_yaw_ = 0.0;
   nav_msgs::Odometry odom_;
+  std::optional<PendingScan> pending_;
   geometry_msgs::PoseArray::ConstPtr detections_;
   double detections_time_ = -1e9;
   std::int64_t last_answered_obs_ = 0;

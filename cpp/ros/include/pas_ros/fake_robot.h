@@ -15,6 +15,7 @@
 #include <string>
 
 #include <geometry_msgs/Twist.h>
+#include <std_msgs/Header.h>
 #include <ros/ros.h>
 #include <tf2_ros/static_transform_broadcaster.h>
 #include <tf2_ros/transform_broadcaster.h>
@@ -33,6 +34,9 @@ struct FakeRobotParams {
   double cmd_timeout = 0.6;           // stop without cmd_vel for this long [s] (Kobuki: 0.6)
   bool publish_detections = true;
   bool publish_goal = true;
+  // Hold the world (humans too) until the first cmd_vel: with sim_rate 4 (the core's 0.25 s) and
+  // scan_every 1, update k then answers observation k-1 as in the core env's episode of `seed`.
+  bool hold_until_command = false;
   std::string map_frame = "map", odom_frame = "odom", base_frame = "base_link",
               laser_frame = "laser";
   std::string trace_path;             // CSV of the ground truth per update ("" = none)
@@ -47,6 +51,7 @@ class FakeRobot {
   void on_cmd(const geometry_msgs::Twist::ConstPtr& msg);
   void on_tick(const ros::WallTimerEvent&);
   void publish_state(const ros::Time& stamp, bool with_scan);
+  void publish_detections(const std_msgs::Header& header);
 
   FakeRobotParams p_;
   ros::NodeHandle nh_, pnh_;
