@@ -30,6 +30,7 @@ add_library(pas_core STATIC
   cpp/src/rng.cc
   cpp/src/laser.cc
   cpp/src/grid.cc
+  cpp/src/detector.cc
   cpp/src/crowd.cc
   cpp/src/batch_env.cc
   cpp/src/bench.cc
@@ -80,6 +81,7 @@ if(PAS_BUILD_TESTS AND NOT SKBUILD)
     cpp/tests/laser_test.cc
     cpp/tests/grid_test.cc
     cpp/tests/crowd_test.cc
+    cpp/tests/detector_test.cc
     cpp/tests/reward_test.cc
   )
   target_link_libraries(pas_core_tests PRIVATE pas_core GTest::gtest GTest::gtest_main)

@@ -104,6 +104,7 @@ EnvParams env_from(const py::dict& d) {
   p.scenario = section_from<ScenarioParams>(r.sub("scenario"), "scenario.");
   p.laser = laser_from(r.sub("laser"));
   p.grid = grid_from(r.sub("grid"));
+  p.detector = section_from<DetectorParams>(r.sub("detector"), "detector.");
   read_fields(r, p);
   r.finish();
   p.validate();
@@ -139,13 +140,15 @@ void add_spec(py::dict& out) {
 }
 
 py::dict env_param_spec() {
-  py::dict out, scenario, laser, grid;
+  py::dict out, scenario, laser, grid, detector;
   add_spec<ScenarioParams>(scenario);
   add_spec<LaserParams>(laser);
   add_spec<GridParams>(grid);
+  add_spec<DetectorParams>(detector);
   out["scenario"] = scenario;
   out["laser"] = laser;
   out["grid"] = grid;
+  out["detector"] = detector;
   add_spec<EnvParams>(out);
   return out;
 }
@@ -522,11 +525,21 @@ void init_env(py::module_& m) {
             d["humans"] = humans;
             d["human_goals"] = goals;
             d["detected"] = py::array_t<std::uint8_t>(h, e.detected().data());
+            const auto& dets = e.detections();
+            py::array_t<double> detections({static_cast<py::ssize_t>(dets.size()), py::ssize_t{4}});
+            auto dv = detections.mutable_unchecked<2>();
+            for (py::ssize_t k = 0; k < dv.shape(0); ++k) {
+              dv(k, 0) = dets[k].disk.center.x();
+              dv(k, 1) = dets[k].disk.center.y();
+              dv(k, 2) = dets[k].disk.radius;
+              dv(k, 3) = dets[k].id;
+            }
+            d["detections"] = detections;
             d["last_seen_step"] = py::array_t<int>(h, e.last_seen_step().data());
             d["scan"] = py::array_t<float>(static_cast<py::ssize_t>(e.scan().size()), e.scan().data());
             d["step"] = e.step_count();
             d["seed"] = e.stats().seed;
             return d;
           },
-          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, ...).");
+          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, detections of O_t as (D, 4) x y r human (-1: phantom), ...).");
 }

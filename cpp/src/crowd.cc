@@ -19,6 +19,12 @@ using OrcaVec = orca::Vector2<double>;
 inline OrcaVec to_orca(const Vec2& v) { return {v.x(), v.y()}; }
 inline Vec2 from_orca(const OrcaVec& v) { return {v.x, v.y}; }
 
+// A phantom detection is the size of an average human (0.35 m by default, the driver's
+// person_radius).
+double phantom_radius(const ScenarioParams& s) {
+  return 0.5 * (s.human_radius_min + s.human_radius_max);
+}
+
 double wrap_angle(double a) {
   a = std::fmod(a + kPi, 2 * kPi);
   if (a < 0) a += 2 * kPi;
@@ -43,11 +49,20 @@ void EnvParams::validate() const {
   scenario.validate();
   laser.validate();
   grid.validate();
+  detector.validate();
   validate_fields(*this, "");
+  // The analytic builder paints the humans it finds itself; faults need the detections apart.
+  if (grid_source == GridSource::kAnalytic && !detector.faultless())
+    throw std::invalid_argument("detector faults need grid_source 'scan', got 'analytic'");
 }
 
 CrowdEnv::CrowdEnv(const EnvParams& params)
-    : params_((params.validate(), params)), laser_(params.laser), grids_(params.grid, params.laser) {
+    : params_((params.validate(), params)),
+      laser_(params.laser),
+      grids_(params.grid, params.laser),
+      detector_(params.detector, params.laser, phantom_radius(params.scenario),
+                params.scenario.robot_radius + phantom_radius(params.scenario),
+                std::min(params.grid.fov_radius, params.laser.range_max)) {
   const ScenarioParams& s = params_.scenario;
   orca::AgentParams<double> defaults;
   defaults.neighbor_dist = s.orca_neighbor_dist;
@@ -60,12 +75,13 @@ CrowdEnv::CrowdEnv(const EnvParams& params)
   human_pref_speed_.resize(h);
   human_vel_.resize(h);
   human_goal_.resize(h);
+  visible_.resize(h);
   detected_.resize(h);
   last_seen_.resize(h);
   last_seen_pos_.resize(h);
   prev_human_.resize(h);
   observed_vel_.resize(h);
-  detections_.reserve(h);
+  detection_disks_.reserve(h);
   ranges_.resize(params_.laser.num_beams);
   hit_ids_.resize(params_.laser.num_beams);
   obs_ring_.resize(static_cast<std::size_t>(params_.obs_frames) * params_.grid.num_cells());
@@ -221,6 +237,7 @@ void CrowdEnv::begin_episode(std::uint64_t seed) {
   prev_goal_dist_ = (robot_pos_ - goal_).norm();
   std::fill(last_seen_.begin(), last_seen_.end(), -1);
   std::fill(observed_vel_.begin(), observed_vel_.end(), Vec2::Zero());
+  detector_.reset(seed);
   observe();
 }
 
@@ -343,38 +360,48 @@ void CrowdEnv::observe() {
   const ScenarioParams& s = params_.scenario;
   const int nh = s.num_humans;
   const std::size_t cells = params_.grid.num_cells();
+  const int t = stats_.steps;
   laser_.scan(robot_pos_, robot_theta_, humans_.data(), nh, nullptr, 0, ranges_.data(),
               hit_ids_.data());
   obs_head_ = (obs_head_ + 1) % params_.obs_frames;
   gt_head_ = (gt_head_ + 1) % params_.gt_frames;
   std::uint8_t* obs = &obs_ring_[obs_head_ * cells];
   if (params_.grid_source == GridSource::kScan) {
-    std::fill(detected_.begin(), detected_.end(), 0);
+    std::fill(visible_.begin(), visible_.end(), 0);
     const double reach = std::min(params_.laser.range_max, params_.grid.fov_radius);
     for (std::size_t k = 0; k < ranges_.size(); ++k) {
       const int h = hit_ids_[k];
-      if (h >= 0 && ranges_[k] >= params_.laser.range_min && ranges_[k] < reach) detected_[h] = 1;
+      if (h >= 0 && ranges_[k] >= params_.laser.range_min && ranges_[k] < reach) visible_[h] = 1;
     }
-    detections_.clear();
-    for (int h = 0; h < nh; ++h)
-      if (detected_[h]) detections_.push_back(humans_[h]);
-    grids_.observation_from_scan(robot_pos_, robot_theta_, ranges_.data(), detections_.data(),
-                                 static_cast<int>(detections_.size()), obs);
+    detector_.update(t, robot_pos_, robot_theta_, humans_.data(), visible_.data(), nh);
+    detection_disks_.clear();
+    std::fill(detected_.begin(), detected_.end(), 0);
+    for (const Detection& d : detector_.current()) {
+      detection_disks_.push_back(d.disk);
+      if (d.id >= 0) detected_[d.id] = 1;
+    }
+    grids_.observation_from_scan(robot_pos_, robot_theta_, ranges_.data(),
+                                 detection_disks_.data(),
+                                 static_cast<int>(detection_disks_.size()), obs);
   } else {
+    // Faultless here (EnvParams::validate): the detections are the humans the builder found.
     grids_.observation_analytic(robot_pos_, robot_theta_, humans_.data(), nh, obs,
                                 detected_.data());
+    detector_.update(t, robot_pos_, robot_theta_, humans_.data(), detected_.data(), nh);
   }
   grids_.ground_truth(robot_pos_, robot_theta_, humans_.data(), nh, &gt_ring_[gt_head_ * cells]);
 
-  // A simple tracker for the model-based robot: velocity from consecutive detections.
-  const int t = stats_.steps;
-  for (int h = 0; h < nh; ++h) {
-    if (!detected_[h]) continue;
+  // A simple tracker for the model-based robot: velocity from consecutive detections of the
+  // same human (identities are known; with position noise sd the velocity noise is
+  // sd * sqrt(2) / time_step per axis).
+  for (const Detection& d : detector_.current()) {
+    if (d.id < 0) continue;
+    const int h = d.id;
     observed_vel_[h] = (last_seen_[h] == t - 1 && t > 0)
-                           ? Vec2((humans_[h].center - last_seen_pos_[h]) / s.time_step)
+                           ? Vec2((d.disk.center - last_seen_pos_[h]) / s.time_step)
                            : Vec2::Zero();
     last_seen_[h] = t;
-    last_seen_pos_[h] = humans_[h].center;
+    last_seen_pos_[h] = d.disk.center;
   }
 }
 
@@ -422,14 +449,22 @@ Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
   const double d = pref.norm();
   if (d > 1.0) pref /= d;
   planner->set_agent_pref_velocity(0, to_orca(pref * o.pref_speed));
-  for (int h = 0; h < s.num_humans; ++h) {
-    if (!ground_truth && !detected_[h]) continue;
+  auto add_human = [&](const Circle& disk, double max_speed, const Vec2& v) {
     orca::AgentParams<double> q = p;
-    q.radius = humans_[h].radius + s.orca_radius_pad + o.safety_space;
-    q.max_speed = std::max(human_pref_speed_[h], 1e-3);
-    const Vec2 v = ground_truth ? human_vel_[h] : observed_vel_[h];
-    const std::size_t i = planner->add_agent(to_orca(humans_[h].center), q, to_orca(v));
+    q.radius = disk.radius + s.orca_radius_pad + o.safety_space;
+    q.max_speed = std::max(max_speed, 1e-3);
+    const std::size_t i = planner->add_agent(to_orca(disk.center), q, to_orca(v));
     planner->set_agent_pref_velocity(i, to_orca(v));
+  };
+  if (ground_truth) {
+    for (int h = 0; h < s.num_humans; ++h) add_human(humans_[h], human_pref_speed_[h], human_vel_[h]);
+  } else {
+    for (const Detection& d : detector_.current()) {
+      if (d.id >= 0)
+        add_human(d.disk, human_pref_speed_[d.id], observed_vel_[d.id]);
+      else
+        add_human(d.disk, 0.0, Vec2::Zero());  // a phantom: untracked, standing still
+    }
   }
   planner->do_step();
   const Vec2 v = from_orca(planner->agent_velocity(0));

@@ -1,5 +1,9 @@
 #include "pas/rng.h"
 
+#include <cmath>
+
+#include "pas/common.h"
+
 namespace pas {
 namespace {
 
@@ -29,6 +33,34 @@ std::uint64_t Rng::next_u64() {
   s_[2] ^= t;
   s_[3] = rotl(s_[3], 45);
   return result;
+}
+
+double Rng::normal() {
+  const double u1 = 1.0 - uniform();  // (0, 1]: the log stays finite
+  const double u2 = uniform();
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(kTwoPi * u2);
+}
+
+int Rng::poisson(double mean) {
+  if (!(mean > 0.0)) return 0;
+  const double limit = std::exp(-mean);
+  int k = 0;
+  for (double p = uniform(); p > limit; p *= uniform()) ++k;
+  return k;
+}
+
+void Rng::jump() {
+  static constexpr std::uint64_t kJump[] = {0x180ec6d33cfd0abaULL, 0xd5a61266f0c9392cULL,
+                                            0xa9582618e03fc9aaULL, 0x39abdc4529b1661cULL};
+  std::uint64_t t[4] = {0, 0, 0, 0};
+  for (std::uint64_t word : kJump) {
+    for (int b = 0; b < 64; ++b) {
+      if (word & (std::uint64_t{1} << b))
+        for (int k = 0; k < 4; ++k) t[k] ^= s_[k];
+      next_u64();
+    }
+  }
+  for (int k = 0; k < 4; ++k) s_[k] = t[k];
 }
 
 }  // namespace pas

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <vector>
 
+#include "batch_buffers.h"
 #include "pas/batch_env.h"
 #include "pas/crowd.h"
 
@@ -179,31 +180,14 @@ TEST(CrowdTest, NonFiniteActionsAreTreatedAsZero) {
 TEST(BatchEnvTest, ThreadsGiveTheSameResult) {
   EnvParams p;
   BatchEnv one(8, p, 2000, 1), two(8, p, 2000, 2);
-  auto make = [](BatchEnv& env, std::vector<std::uint8_t>& obs, std::vector<float>& state,
-                 std::vector<float>& rew, std::vector<std::uint8_t>& te, std::vector<std::uint8_t>& tr,
-                 std::vector<std::int32_t>& info, std::vector<float>& md) {
-    BatchBuffers b;
-    b.obs = obs.data();
-    b.state = state.data();
-    b.reward = rew.data();
-    b.terminated = te.data();
-    b.truncated = tr.data();
-    b.info = info.data();
-    b.min_dist = md.data();
-    env.set_buffers(b, GridDtype::kUint8);
-  };
-  std::vector<std::uint8_t> o1(8 * 40000), o2(8 * 40000), te1(8), te2(8), tr1(8), tr2(8);
-  std::vector<float> s1(32), s2(32), r1(8), r2(8), m1(8), m2(8);
-  std::vector<std::int32_t> i1(8), i2(8);
-  make(one, o1, s1, r1, te1, tr1, i1, m1);
-  make(two, o2, s2, r2, te2, tr2, i2, m2);
+  test_support::RequiredBuffers b1(one), b2(two);
   std::vector<float> a(16);
   for (int t = 0; t < 100; ++t) {
     for (int k = 0; k < 16; ++k) a[k] = static_cast<float>(std::sin(0.37 * t + k));
     one.step(a.data());
     two.step(a.data());
-    ASSERT_EQ(o1, o2);
-    ASSERT_EQ(s1, s2);
-    ASSERT_EQ(r1, r2);
+    ASSERT_EQ(b1.obs, b2.obs);
+    ASSERT_EQ(b1.state, b2.state);
+    ASSERT_EQ(b1.reward, b2.reward);
   }
 }

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "pas/common.h"
+#include "pas/detector.h"
 #include "pas/geometry.h"
 #include "pas/grid.h"
 #include "pas/laser.h"
@@ -147,6 +148,7 @@ struct EnvParams {
   ScenarioParams scenario;
   LaserParams laser;
   GridParams grid;
+  DetectorParams detector;  // faults of the person detector; all zero: a perfect detector
   GridSource grid_source = GridSource::kScan;
   int obs_frames = 4;  // T_O: stacked observation grids, oldest first
   int gt_frames = 1;   // stacked ground-truth grids (4 for the Seq-GT methods)
@@ -214,7 +216,8 @@ class CrowdEnv {
   void set_scene(const Scene& scene);
 
   // The action the ORCA robot would take now: against every human (ground_truth) or only the
-  // humans detected in the current observation, at their observed positions and velocities.
+  // detections of the current observation (detections()): humans at their detected positions
+  // with the tracker's velocities, phantoms standing still.
   Vec2 orca_action(bool ground_truth, const RobotOrcaParams& orca) const;
 
   // Observation and ground-truth stacks, oldest frame first (codes of grid.h).
@@ -232,7 +235,10 @@ class CrowdEnv {
   const std::vector<Circle>& humans() const { return humans_; }
   const std::vector<Vec2>& human_velocities() const { return human_vel_; }
   const std::vector<Vec2>& human_goals() const { return human_goal_; }
+  // Humans whose detection is in the current observation (after the detector's faults).
   const std::vector<std::uint8_t>& detected() const { return detected_; }
+  // The detections painted into the current O_t (see detector.h), phantoms included.
+  const std::vector<Detection>& detections() const { return detector_.current(); }
   const std::vector<int>& last_seen_step() const { return last_seen_; }  // -1: never
   const std::vector<float>& scan() const { return ranges_; }
   int step_count() const { return stats_.steps; }
@@ -250,6 +256,7 @@ class CrowdEnv {
   EnvParams params_;
   Laser laser_;
   GridBuilder grids_;
+  Detector detector_;
   std::unique_ptr<orca::Simulator<double>> crowd_;
   Rng rng_;
 
@@ -259,12 +266,13 @@ class CrowdEnv {
   std::vector<Circle> humans_;
   std::vector<double> human_pref_speed_;
   std::vector<Vec2> human_vel_, human_goal_;
+  std::vector<std::uint8_t> visible_;  // humans the laser sees this step
   std::vector<std::uint8_t> detected_;
   std::vector<int> last_seen_;
   std::vector<Vec2> last_seen_pos_;
   std::vector<Vec2> observed_vel_;
   std::vector<Vec2> prev_human_;  // positions before the step (swept test)
-  std::vector<Circle> detections_;
+  std::vector<Circle> detection_disks_;
   std::vector<float> ranges_;
   std::vector<std::int16_t> hit_ids_;
   // Ring buffers of frames; head_ is the slot of the newest frame.

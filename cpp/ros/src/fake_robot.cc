@@ -210,9 +210,9 @@ void FakeRobot::publish_state(const ros::Time& stamp, bool with_scan) {
   geometry_msgs::PoseArray pa;
   pa.header = sc.header;
   const double c = std::cos(th), s = std::sin(th);
-  for (int h = 0; h < env_.num_humans(); ++h) {
-    if (!env_.detected()[h]) continue;
-    const pas::Vec2 d = env_.humans()[h].center - pos;
+  // What the simulated detector reports (env.detector; a perfect detector by default).
+  for (const pas::Detection& det : env_.detections()) {
+    const pas::Vec2 d = det.disk.center - pos;
     geometry_msgs::Pose ps;
     ps.position.x = c * d.x() + s * d.y();
     ps.position.y = -s * d.x() + c * d.y();

@@ -15,14 +15,15 @@ Usage::
 
 from pas.config.loader import (config_from_dict, config_hash, load_config,
                                merge_overrides, parse_override, read_yaml, save_config)
-from pas.config.schema import (METHODS, SCHEMA_VERSION, Config, ConfigError, EnvConfig,
-                               EvalConfig, GridConfig, LaserConfig, ModelConfig, PPOConfig,
-                               PretrainConfig, RobotOrcaConfig, ScenarioConfig, TrainConfig,
-                               config_to_dict)
+from pas.config.schema import (METHODS, SCHEMA_VERSION, Config, ConfigError, DetectorConfig,
+                               EnvConfig, EvalConfig, GridConfig, LaserConfig, ModelConfig,
+                               PPOConfig, PretrainConfig, RobotOrcaConfig, ScenarioConfig,
+                               TrainConfig, config_to_dict)
 
 __all__ = [
-    "ConfigError", "ScenarioConfig", "LaserConfig", "GridConfig", "EnvConfig", "RobotOrcaConfig",
-    "ModelConfig", "PPOConfig", "PretrainConfig", "EvalConfig", "TrainConfig", "Config",
+    "ConfigError", "ScenarioConfig", "LaserConfig", "GridConfig", "DetectorConfig", "EnvConfig",
+    "RobotOrcaConfig", "ModelConfig", "PPOConfig", "PretrainConfig", "EvalConfig", "TrainConfig",
+    "Config",
     "load_config", "save_config", "config_to_dict", "config_from_dict", "config_hash", "METHODS",
     "SCHEMA_VERSION", "merge_overrides", "parse_override", "read_yaml",
 ]

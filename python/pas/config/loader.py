@@ -275,9 +275,23 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
 
 
 
+# Sections added after results were made with this schema: left out of the hash while at their
+# defaults, so a config that does not use them keeps its hash (a sweep still resumes its runs).
+HASH_OMITS_AT_DEFAULT = ("env.detector",)
+
+
 def config_hash(cfg: Config) -> str:
-    """sha256 of the canonical JSON of the resolved config."""
-    blob = json.dumps(config_to_dict(cfg), sort_keys=True).encode()
+    """sha256 of the canonical JSON of the resolved config (see HASH_OMITS_AT_DEFAULT)."""
+    d = config_to_dict(cfg)
+    defaults = config_to_dict(Config())
+    for path in HASH_OMITS_AT_DEFAULT:
+        *parents, key = path.split(".")
+        section, default = d, defaults
+        for p in parents:
+            section, default = section[p], default[p]
+        if section[key] == default[key]:
+            del section[key]
+    blob = json.dumps(d, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()
 
 

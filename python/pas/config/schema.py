@@ -90,10 +90,31 @@ class GridConfig:
 
 
 @dataclass
+class DetectorConfig:
+    """Faults of the simulated person detector (docs/evaluation.md, "Detector faults").
+
+    They change only what the robot observes (the detections in O_t and the humans obs-orca
+    avoids), never G_t, rewards or collisions; all zero (the default) is a perfect detector and
+    the episodes of before. Faults need ``grid_source: scan``.
+    """
+
+    miss_prob: float = _f(0.0, "probability that a visible human is not detected in a scan",
+                          lo=0, hi=1)
+    false_positives: float = _f(0.0, "mean phantom persons per scan (Poisson), uniform by area "
+                                "in the field of view within the grid's visible range", lo=0,
+                                hi=20)
+    position_noise: float = _f(0.0, "sd of the Gaussian noise on each detected position, per "
+                               "axis [m]", lo=0)
+    latency_steps: int = _f(0, "scans between a detection and its use; the first k steps of an "
+                            "episode see no detections", lo=0, hi=20)
+
+
+@dataclass
 class EnvConfig:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     laser: LaserConfig = field(default_factory=LaserConfig)
     grid: GridConfig = field(default_factory=GridConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
     grid_source: str = _f("scan", "how O_t is built: laser ray casting or exact analytic shadows",
                           choices=("scan", "analytic"))
     obs_frames: int = _f(4, "T_O: stacked observation grids, oldest first", lo=1, hi=64)
