@@ -171,6 +171,9 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError("env.scenario.min_start_goal_dist: must be < start_half_width * sqrt(2)")
     if cfg.env.laser.range_max <= cfg.env.laser.range_min:
         raise ConfigError("env.laser.range_max: must be > range_min")
+    if cfg.env.grid_source == "analytic" and cfg.env.detector != type(cfg.env.detector)():
+        raise ConfigError("env.detector: faults need env.grid_source 'scan' (the analytic "
+                          "builder paints the humans it finds itself)")
     if not 1 <= len(cfg.model.channels) <= 8:
         raise ConfigError("model.channels: one entry per conv block, 1 to 8 (paper: 5 blocks "
                           "for 100 cells; 4 for 50)")
