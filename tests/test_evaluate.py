@@ -191,17 +191,22 @@ def test_agent_policy_without_decoder_has_no_estimate_keys():
     assert "is_est_occupied_free" not in res and "is_obs_occupied_free" in res
 
 
-def test_cli_checkpoint_with_a_random_agent(tmp_path):
+def random_checkpoint(run: Path) -> Path:
+    """A run folder ``run`` with a tiny untrained pas-vae agent (best.pt) and its config."""
     torch = pytest.importorskip("torch")
     agent_mod = pytest.importorskip("pas.learn.agent")
     from pas.config import save_config
     cfg = load_config([], ["method=pas-vae", "model.channels=[4, 4, 4, 4, 4]",
                            "model.latent_dim=8"])
     agent = agent_mod.build_agent(cfg, "cpu", load_gt_vae=False)
-    run = tmp_path / "run"
     run.mkdir()
     save_config(cfg, run / "config.yaml")
     torch.save({"model": agent.model.state_dict()}, run / "best.pt")
+    return run
+
+
+def test_cli_checkpoint_with_a_random_agent(tmp_path):
+    run = random_checkpoint(tmp_path / "run")
     out = tmp_path / "test.json"
     r = run_cli("pas.evaluate", "--checkpoint", str(run), "--episodes", "3", "--num-envs", "3",
                 "--set", "env.scenario.max_steps=15", "--device", "cpu", "--threads", "1",

@@ -11,7 +11,7 @@ Layers, each importing only the ones above it (``tests/test_layers.py`` checks t
   export / LCM / inference, sweeps.
 
 The command lines are ``python -m pas.<name>`` (``pas/<name>.py`` hands over to the module of
-its layer): bench, evaluate, render, table, report, pretrain, train, select,
+its layer): bench, evaluate, faults, render, table, report, pretrain, train, select,
 export, infer, lcm_tools, sweep.
 """
 
