@@ -171,6 +171,9 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError("env.scenario.min_start_goal_dist: must be < start_half_width * sqrt(2)")
     if cfg.env.laser.range_max <= cfg.env.laser.range_min:
         raise ConfigError("env.laser.range_max: must be > range_min")
+    if cfg.env.grid_source == "analytic" and cfg.env.detector != type(cfg.env.detector)():
+        raise ConfigError("env.detector: faults need env.grid_source 'scan' (the analytic "
+                          "builder paints the humans it finds itself)")
     if not 1 <= len(cfg.model.channels) <= 8:
         raise ConfigError("model.channels: one entry per conv block, 1 to 8 (paper: 5 blocks "
                           "for 100 cells; 4 for 50)")
@@ -275,9 +278,23 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
 
 
 
+# Sections added after results were made with this schema: left out of the hash while at their
+# defaults, so a config that does not use them keeps its hash (a sweep still resumes its runs).
+HASH_OMITS_AT_DEFAULT = ("env.detector",)
+
+
 def config_hash(cfg: Config) -> str:
-    """sha256 of the canonical JSON of the resolved config."""
-    blob = json.dumps(config_to_dict(cfg), sort_keys=True).encode()
+    """sha256 of the canonical JSON of the resolved config (see HASH_OMITS_AT_DEFAULT)."""
+    d = config_to_dict(cfg)
+    defaults = config_to_dict(Config())
+    for path in HASH_OMITS_AT_DEFAULT:
+        *parents, key = path.split(".")
+        section, default = d, defaults
+        for p in parents:
+            section, default = section[p], default[p]
+        if section[key] == default[key]:
+            del section[key]
+    blob = json.dumps(d, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()
 
 
