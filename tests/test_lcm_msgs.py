@@ -169,3 +169,83 @@ def test_mutation_fuzz_never_escapes():
     # everything fails), most mutations are refused, for several reasons.
     assert set(decoded) == {"observation_t", "velocity_cmd_t", "heartbeat_t"}, decoded
     assert sum(reasons.values()) > 3000 and len(reasons) >= 4, reasons
+
+
+# ---- the hub's faulty wire (python -m pas.lcm_tools hub --drop P --swap P --seed S) ------------
+
+def _wire(faults, messages, channel="C"):
+    """What the wire relays for `messages` arriving 10 ms apart, then after every hold expired."""
+    out = []
+    for i, m in enumerate(messages):
+        out += faults.admit(channel, m, 0.01 * i)
+    out += [m for _, m in faults.expired(1e9)]
+    return out
+
+
+def test_perfect_wire_relays_everything_in_order():
+    from pas.deploy.lcm_tools import WireFaults
+
+    msgs = [bytes([i]) for i in range(50)]
+    assert _wire(WireFaults(0.0, 0.0, seed=1), msgs) == msgs
+
+
+def test_swap_reverses_neighbours_and_drop_removes():
+    from pas.deploy.lcm_tools import WireFaults
+
+    msgs = [bytes([i]) for i in range(6)]
+    assert _wire(WireFaults(swap=1.0), msgs) == [msgs[i] for i in (1, 0, 3, 2, 5, 4)]
+    assert _wire(WireFaults(drop=1.0), msgs) == []
+    f = WireFaults(drop=0.2, swap=0.3, seed=7)
+    out = _wire(f, [bytes([i]) for i in range(200)])
+    # every message relayed once at most; the lost ones are the counted drops; some are reordered
+    assert len(out) == len(set(out)) == 200 - f.dropped["C"]
+    assert 20 <= f.dropped["C"] <= 60 and f.swapped["C"] >= 20
+    assert sum(a > b for a, b in zip(out, out[1:])) == f.swapped["C"]
+    # the same seed and traffic give the same faults
+    assert _wire(WireFaults(drop=0.2, swap=0.3, seed=7), [bytes([i]) for i in range(200)]) == out
+
+
+def test_a_held_message_without_successor_goes_out_late_per_channel():
+    from pas.deploy.lcm_tools import WireFaults
+
+    f = WireFaults(swap=1.0, max_hold=0.5)
+    assert f.admit("A", b"a1", 0.0) == [] and f.admit("B", b"b1", 0.1) == []
+    assert f.expired(0.4) == []  # neither older than 0.5 s yet
+    assert f.expired(0.55) == [("A", b"a1")]
+    assert f.admit("B", b"b2", 0.56) == [b"b2", b"b1"]  # B's hold: swapped, not late
+
+
+@pytest.mark.parametrize("p", [-0.1, 1.5, math.nan])
+def test_wire_fault_probabilities_are_checked(p):
+    from pas.deploy.lcm_tools import WireFaults
+
+    with pytest.raises(ValueError, match="probability"):
+        WireFaults(drop=p)
+
+
+def test_hub_process_swaps_on_the_wire_and_reports_counts(tmp_path):
+    """A real hub process with --swap 1: two clients' messages arrive pairwise reversed, and the
+    exit line counts them."""
+    lcm = pytest.importorskip("lcm")
+    from pas.deploy.lcm_tools import start_hub, stop_process
+
+    log = open(tmp_path / "hub.log", "w")
+    hub, url = start_hub(swap=1.0, seed=3, log=log)
+    try:
+        tx, rx = lcm.LCM(url), lcm.LCM(url)
+        got = []
+        rx.subscribe("T", lambda c, d: got.append(int(d)))
+        rx.handle_timeout(100)  # the subscription reaches the hub before the first publish
+        for i in range(4):
+            tx.publish("T", str(i).encode())
+            rx.handle_timeout(50)
+        for _ in range(20):
+            if len(got) == 4:
+                break
+            rx.handle_timeout(50)
+    finally:
+        stop_process(hub)
+        log.close()
+    assert got == [1, 0, 3, 2]
+    last = (tmp_path / "hub.log").read_text().splitlines()[-1]
+    assert "relayed 4 (T 4), dropped 0, swapped 2 (T 2)" in last, last

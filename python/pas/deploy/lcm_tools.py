@@ -1,6 +1,6 @@
 """LCM tools for the deployment chain: a local hub, a listener, and lcm-spy with our types.
 
-    python -m pas.lcm_tools hub --port 7700 [--java]
+    python -m pas.lcm_tools hub --port 7700 [--java] [--drop P] [--swap P] [--seed S]
         A tcpq hub on 127.0.0.1:7700; every process then uses --lcm-url tcpq://127.0.0.1:7700 and
         traffic stays on this machine. The default is ``TcpqHub`` below, which speaks the tcpq
         protocol of the lcm library (lcm/lcm_tcpq.c) with TCP_NODELAY and TCP_QUICKACK: the lcm
@@ -8,6 +8,14 @@
         unflushed pieces without TCP_NODELAY and binds every interface, and on this machine
         Nagle's algorithm against delayed ACKs made its driver -> inference -> driver round trip
         take 47-130 ms instead of about 1 ms.
+
+        --drop P and --swap P make it a faulty wire, for testing and for seeing what the driver
+        does with a bad link: each published message is dropped with probability P, or held
+        back with probability P and sent right after the next message on its channel (the two
+        arrive in reverse order; a held message with no successor within 0.5 s goes out late).
+        Every subscriber sees the same fate, so a listener sees what the driver sees. --seed
+        makes the faults repeatable; on exit (SIGINT, SIGTERM) the hub prints what it relayed,
+        dropped and swapped per channel.
 
     python -m pas.lcm_tools listen --lcm-url tcpq://127.0.0.1:7700 [--duration 10] [--every 1]
         Prints every pas_lcm message through the guarded decoder (one line each, or one per
@@ -19,7 +27,8 @@
         lcm-gen --java and compiled with javac into the user cache.
 
 Helpers for tests and scripts: ``free_port()``, ``start_hub(port)`` (returns the process and its
-URL after the hub accepts connections), ``stop_process(proc)``.
+URL after the hub accepts connections; ``drop=``, ``swap=``, ``seed=`` for a faulty wire),
+``stop_process(proc)``.
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ import argparse
 import collections
 import hashlib
 import os
+import random
 import re
 import selectors
 import signal
@@ -41,7 +51,8 @@ from pathlib import Path
 
 from pas.deploy import lcm_msgs as M
 
-__all__ = ["free_port", "lcm_jar", "start_hub", "stop_process", "types_jar", "TcpqHub", "main"]
+__all__ = ["free_port", "lcm_jar", "start_hub", "stop_process", "types_jar", "TcpqHub", "WireFaults",
+           "main"]
 
 _REPO = Path(__file__).resolve().parents[3]
 
@@ -85,6 +96,48 @@ class _Client:
         self.dropped = 0
 
 
+class WireFaults:
+    """What a faulty wire does to the published messages: drop and reorder (no I/O, no clock).
+
+    Per message, in arrival order: dropped with probability ``drop``; else, when no message of
+    its channel is held, held back with probability ``swap``; else relayed, followed by the
+    message held on its channel, if any (so the two arrive swapped). ``expired(now)`` releases
+    holds older than ``max_hold`` seconds (late rather than swapped). Two draws per message from
+    ``random.Random(seed)``: the same seed and traffic give the same faults.
+    """
+
+    def __init__(self, drop: float = 0.0, swap: float = 0.0, seed: int | None = 0,
+                 max_hold: float = 0.5):
+        for name, p in (("drop", drop), ("swap", swap)):
+            if not 0.0 <= p <= 1.0:
+                raise ValueError(f"{name} should be a probability in [0, 1], got {p}")
+        self.drop, self.swap, self.max_hold = drop, swap, max_hold
+        self.rng = random.Random(seed)
+        self.held: dict[str, tuple[bytes, float]] = {}
+        self.dropped: collections.Counter = collections.Counter()
+        self.swapped: collections.Counter = collections.Counter()
+
+    def admit(self, channel: str, msg: bytes, now: float) -> list[bytes]:
+        """The messages to relay now on `channel`, in order, for `msg` arriving at `now`."""
+        dropped, held_back = self.rng.random() < self.drop, self.rng.random() < self.swap
+        if dropped:
+            self.dropped[channel] += 1
+            return []
+        if channel not in self.held and held_back:
+            self.held[channel] = (msg, now)
+            self.swapped[channel] += 1
+            return []
+        held = self.held.pop(channel, None)
+        return [msg] if held is None else [msg, held[0]]
+
+    def expired(self, now: float) -> list[tuple[str, bytes]]:
+        """(channel, message) of the holds older than max_hold, which are released."""
+        out = [(ch, m) for ch, (m, t) in self.held.items() if now - t > self.max_hold]
+        for ch, _ in out:
+            del self.held[ch]
+        return out
+
+
 class TcpqHub:
     """A single-threaded tcpq hub bound to 127.0.0.1 (see the module docstring).
 
@@ -92,10 +145,11 @@ class TcpqHub:
     VERSION; then messages of big-endian uint32 fields: PUBLISH type, channel length, channel,
     data length, data; SUBSCRIBE / UNSUBSCRIBE type, length, channel regex. A publish is relayed
     to every client with a subscription whose regex matches the whole channel name (the sender
-    too, as LCM does). A client that breaks the protocol is disconnected.
+    too, as LCM does). A client that breaks the protocol is disconnected. ``faults``: a
+    WireFaults that drops and reorders the publishes (None: a perfect wire).
     """
 
-    def __init__(self, port: int, host: str = "127.0.0.1"):
+    def __init__(self, port: int, host: str = "127.0.0.1", faults: WireFaults | None = None):
         self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.listener.bind((host, port))
@@ -105,7 +159,8 @@ class TcpqHub:
         self.sel = selectors.DefaultSelector()
         self.sel.register(self.listener, selectors.EVENT_READ, None)
         self.clients: dict[socket.socket, _Client] = {}
-        self.relayed = 0
+        self.relayed: collections.Counter = collections.Counter()  # messages sent on, by channel
+        self.faults = faults
         self.running = True
 
     def _accept(self):
@@ -187,10 +242,11 @@ class TcpqHub:
                     break
                 channel = bytes(buf[pos + 8:pos + 8 + clen]).decode("utf-8", "replace")
                 msg = bytes(buf[pos:end])
-                for other in list(self.clients.values()):
-                    if any(p.fullmatch(channel) for p in other.subs.values()):
-                        self._queue(other, msg)
-                self.relayed += 1
+                if self.faults is None:
+                    self._relay(channel, msg)
+                else:
+                    for m in self.faults.admit(channel, msg, time.monotonic()):
+                        self._relay(channel, m)
                 pos = end
             else:
                 end = pos + 8 + clen
@@ -207,6 +263,23 @@ class TcpqHub:
                 pos = end
         del buf[:pos]
         return True
+
+    def _relay(self, channel: str, msg: bytes):
+        for other in list(self.clients.values()):
+            if any(p.fullmatch(channel) for p in other.subs.values()):
+                self._queue(other, msg)
+        self.relayed[channel] += 1
+
+    def stats(self) -> str:
+        """One line: what was relayed, dropped and swapped, per channel."""
+        def per(counter):
+            total = sum(counter.values())
+            return f"{total}" + (f" ({', '.join(f'{k} {v}' for k, v in sorted(counter.items()))})"
+                                 if total else "")
+        line = f"relayed {per(self.relayed)}"
+        if self.faults is not None:
+            line += f", dropped {per(self.faults.dropped)}, swapped {per(self.faults.swapped)}"
+        return line
 
     def _read(self, c: _Client):
         try:
@@ -230,7 +303,11 @@ class TcpqHub:
     def serve(self, duration: float | None = None):
         end = time.monotonic() + duration if duration else float("inf")
         while self.running and time.monotonic() < end:
-            for key, mask in self.sel.select(timeout=0.2):
+            if self.faults is not None:
+                for channel, msg in self.faults.expired(time.monotonic()):
+                    self._relay(channel, msg)
+            held = self.faults is not None and self.faults.held
+            for key, mask in self.sel.select(timeout=0.05 if held else 0.2):
                 if key.data is None:
                     try:
                         self._accept()
@@ -247,29 +324,39 @@ class TcpqHub:
         self.listener.close()
 
 
-def _serve_hub(port: int) -> None:
-    hub = TcpqHub(port)
+def _serve_hub(port: int, faults: WireFaults | None = None) -> None:
+    hub = TcpqHub(port, faults=faults)
 
     def stop(*_):
         hub.running = False
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    print(f"pas.lcm_tools: tcpq hub on 127.0.0.1:{hub.port}", flush=True)
+    wire = "" if faults is None else f" (faulty wire: drop {faults.drop:g}, swap {faults.swap:g})"
+    print(f"pas.lcm_tools: tcpq hub on 127.0.0.1:{hub.port}{wire}", flush=True)
     hub.serve()
+    print(f"pas.lcm_tools: hub {hub.stats()}", flush=True)
 
 
-def start_hub(port: int | None = None, timeout: float = 15.0, java: bool = False):
-    """Starts a hub process on 127.0.0.1:port; returns (Popen, 'tcpq://127.0.0.1:port')."""
+def start_hub(port: int | None = None, timeout: float = 15.0, java: bool = False,
+              drop: float = 0.0, swap: float = 0.0, seed: int = 0, log=None):
+    """Starts a hub process on 127.0.0.1:port; returns (Popen, 'tcpq://127.0.0.1:port').
+
+    drop, swap, seed: a faulty wire (see the module docstring; not with java). log: a file for
+    the hub's output (its last line, after stop_process, is the relay and fault counts)."""
     port = port or free_port()
     if java:
+        if drop or swap:
+            raise ValueError("the Java hub has no faults; drop and swap need ours")
         cmd = ["java", "-Djava.net.preferIPv4Stack=true", "-cp", str(lcm_jar()),
                "lcm.lcm.TCPService", str(port)]
     else:
         cmd = [sys.executable, "-c",
-               "import sys; sys.path[:0] = sys.argv[2:]; from pas.deploy.lcm_tools import _serve_hub; "
-               "_serve_hub(int(sys.argv[1]))", str(port), str(Path(__file__).resolve().parents[2])]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+               "import sys; sys.path[:0] = sys.argv[1:2]; from pas.deploy.lcm_tools import main; "
+               "sys.exit(main(sys.argv[2:]))", str(Path(__file__).resolve().parents[2]), "hub",
+               "--port", str(port), "--drop", str(drop), "--swap", str(swap), "--seed", str(seed)]
+    out = log if log is not None else subprocess.DEVNULL
+    proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT if log else out)
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if proc.poll() is not None:
@@ -378,10 +465,17 @@ def listen(url: str, duration: float | None, every: float, quiet: bool, out=sys.
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pas.lcm_tools", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
-    h = sub.add_parser("hub", help="run the Java TCP hub on 127.0.0.1")
+    h = sub.add_parser("hub", help="run a tcpq hub on 127.0.0.1 (optionally a faulty wire)")
     h.add_argument("--port", type=int, default=7700)
     h.add_argument("--java", action="store_true",
                    help="run the lcm wheel's Java hub instead (slower, binds every interface)")
+    h.add_argument("--drop", type=float, default=0.0, metavar="P",
+                   help="drop each published message with probability P (default 0)")
+    h.add_argument("--swap", type=float, default=0.0, metavar="P",
+                   help="hold a message back with probability P and send it after the next one "
+                        "on its channel: the two arrive in reverse order (default 0)")
+    h.add_argument("--seed", type=int, default=0,
+                   help="seed of the drop and swap draws (default 0: repeatable)")
     li = sub.add_parser("listen", help="print decoded messages and rates")
     li.add_argument("--lcm-url", default="tcpq://127.0.0.1:7700")
     li.add_argument("--duration", type=float, default=None, help="stop after this many s")
@@ -393,6 +487,15 @@ def main(argv=None) -> int:
     sub.add_parser("gen-jar", help="print the path of the pas_lcm types jar (building it)")
     args = ap.parse_args(argv)
     if args.cmd == "hub":
+        if args.drop or args.swap:
+            if args.java:
+                ap.error("--drop and --swap need our hub, not --java")
+            try:
+                faults = WireFaults(args.drop, args.swap, args.seed)
+            except ValueError as e:
+                ap.error(str(e))
+            _serve_hub(args.port, faults)
+            return 0
         if args.java:
             os.execvp("java", ["java", "-Djava.net.preferIPv4Stack=true", "-cp", str(lcm_jar()),
                                "lcm.lcm.TCPService", str(args.port)])
