@@ -22,10 +22,9 @@ for the goal, so progress is easy to judge). A rospy probe (Debian's /usr/bin/py
     commands are refused and counted by the driver (its exit line), and the robot still gets
     to its goal.
 
-Three in-process or single-process tests pin what these found in pas.infer (reordered
-observations answered out of order and resetting the recurrent state; death when the hub goes
-away); they are ``xfail(strict=True)`` until python/pas/deploy/infer.py is fixed (the reasons say
-how), and then pass.
+Three in-process or single-process tests pin what these found in pas.infer and is fixed there:
+a reordered observation was answered out of order and reset the recurrent state; pas.infer died
+when the hub went away.
 """
 
 from __future__ import annotations
@@ -477,16 +476,7 @@ def test_dropped_and_reordered_lcm_messages_never_move_the_robot_on_a_stale_comm
         chain.close()
 
 
-# ---- what the reordering test found in pas.infer (in-process, memq://) ------------------------------
-
-INFER_REORDER_BUG = (
-    "pas.infer keeps the observation that arrived last, not the newest by seq, and treats an "
-    "older seq as a driver restart (python/pas/deploy/infer.py: InferenceNode._on_observation "
-    "replaces pending unconditionally; answer_pending resets the recurrent state when seq goes "
-    "back). Fix: replace pending only by a newer seq; drop and count an observation whose seq "
-    "and utime are both older than the last answered one of its episode; reset on seq going "
-    "back only when utime does not (a restarted driver)")
-
+# ---- what the reordering and hub tests found in pas.infer (in-process, memq://) -------------------
 
 def _resets(node):
     calls = []
@@ -495,7 +485,6 @@ def _resets(node):
     return calls
 
 
-@pytest.mark.xfail(strict=True, reason=INFER_REORDER_BUG)
 def test_infer_answers_the_newest_of_two_reordered_observations(goal_model):
     lc, node, cap = memq_node(goal_model)
     lc.publish(M.OBS_CHANNEL, obs_msg(1).encode())
@@ -507,7 +496,6 @@ def test_infer_answers_the_newest_of_two_reordered_observations(goal_model):
     assert {c.obs_seq for c in cap.cmds} == {1, 3}
 
 
-@pytest.mark.xfail(strict=True, reason=INFER_REORDER_BUG)
 def test_infer_ignores_a_late_older_observation_and_keeps_its_recurrent_state(goal_model):
     lc, node, cap = memq_node(goal_model)
     resets = _resets(node)
@@ -518,15 +506,6 @@ def test_infer_ignores_a_late_older_observation_and_keeps_its_recurrent_state(go
     assert {c.obs_seq for c in cap.cmds} == {1, 3} and len(resets) == 1
 
 
-INFER_HUB_BUG = (
-    "pas.infer dies with an uncaught ConnectionRefusedError when the tcpq hub goes away: "
-    "InferenceNode.heartbeat and _publish_cmd call lc.publish outside the try of spin_once "
-    "(python/pas/deploy/infer.py). Fix: catch OSError around both publishes, count it in "
-    "lcm_errors and go on (the driver's watchdog stops the robot meanwhile); lcm reconnects at "
-    "a later publish once the hub is back")
-
-
-@pytest.mark.xfail(strict=True, reason=INFER_HUB_BUG)
 def test_infer_survives_the_hub_going_away_and_speaks_again_when_it_is_back(goal_model,
                                                                             tmp_path):
     port = free_port()

@@ -16,9 +16,10 @@ are counted and dropped, never raised; an observation whose geometry is not the 
 logged, the first at once and then at most every 5 s with the count, as one stderr line with both
 geometries (the driver checks the same at its start-up when given the model file). Only the newest
 observation is answered: observations that arrived while the policy was busy are counted as
-skipped, never queued. The recurrent state is kept
-between observations and reset when the episode id changes or the driver restarted (seq or utime
-went backwards). The answer is published at once and then repeated with a new seq at
+skipped, never queued; one that is older than the newest already pending or answered (same
+episode, seq and utime both not newer: reordered or duplicated on the wire) is counted as late
+and dropped. The recurrent state is kept between observations and reset when the episode id
+changes or the driver restarted (seq went backwards while utime did not). The answer is published at once and then repeated with a new seq at
 ``--keepalive-rate`` while its observation is younger than ``--hold`` seconds, so that the driver's
 watchdog sees a live stream and stops the robot within 250 ms of this process dying.
 
@@ -230,12 +231,13 @@ class InferenceNode:
         self.heartbeat_period = 1.0 / heartbeat_rate
         self.verbose = verbose
         self.rejects = M.RejectCounter()
-        self.answered = self.skipped = self.lcm_errors = 0
+        self.answered = self.skipped = self.late = self.lcm_errors = 0
         self.cmd_seq = self.hb_seq = 0
         self.state = STATE_STARTING
         self.latencies: collections.deque = collections.deque(maxlen=200)
         self.all_latencies: list[float] = []
         self.pending = None           # (observation, receive time) newest valid, unanswered
+        self.last_answered = None     # the observation of the last answer
         self.answer = None            # (velocity_cmd_t, receive time of its observation)
         self.episode_id = None
         self.last_seq = 0
@@ -262,6 +264,11 @@ class InferenceNode:
         if reason:
             self.rejects.add(reason)
             self._log_mismatch(obs)
+            return
+        newest = self.pending[0] if self.pending is not None else self.last_answered
+        if newest is not None and obs.episode_id == newest.episode_id and \
+                obs.seq <= newest.seq and obs.utime <= newest.utime:
+            self.late += 1  # reordered or duplicated on the wire: never answered, no reset
             return
         if self.pending is not None:
             self.skipped += 1
@@ -295,12 +302,20 @@ class InferenceNode:
             hb.latency_p50_ms = float(np.percentile(lat, 50))
             hb.latency_p99_ms = float(np.percentile(lat, 99))
             hb.latency_max_ms = float(lat.max())
-        self.lc.publish(M.HEARTBEAT_CHANNEL, hb.encode())
+        self._publish(M.HEARTBEAT_CHANNEL, hb.encode())
+
+    def _publish(self, channel: str, data: bytes) -> None:
+        """Publishes, counting a dropped link (the hub went away) instead of dying: the driver's
+        watchdog stops the robot meanwhile, and LCM reconnects at a later publish."""
+        try:
+            self.lc.publish(channel, data)
+        except OSError:
+            self.lcm_errors += 1
 
     def _publish_cmd(self, cmd) -> None:
         self.cmd_seq += 1
         cmd.seq, cmd.utime = self.cmd_seq, _now_us()
-        self.lc.publish(M.CMD_CHANNEL, cmd.encode())
+        self._publish(M.CMD_CHANNEL, cmd.encode())
         self._last_pub = time.monotonic()
 
     def answer_pending(self) -> None:
@@ -311,6 +326,7 @@ class InferenceNode:
             self.runner.reset()
             self.episode_id = obs.episode_id
         self.last_seq, self.last_utime = obs.seq, obs.utime
+        self.last_answered = obs
         action = self.runner.step(obs)
         vx, vy, v, omega = action_to_command(self.runner.kinematics, action, obs,
                                              self.runner.limits)
@@ -369,7 +385,8 @@ class InferenceNode:
 
     def summary(self) -> dict:
         lat = np.asarray(self.all_latencies) if self.all_latencies else np.zeros(1)
-        return {"answered": self.answered, "skipped": self.skipped, "lcm_errors": self.lcm_errors,
+        return {"answered": self.answered, "skipped": self.skipped, "late": self.late,
+                "lcm_errors": self.lcm_errors,
                 "rejected": self.rejects.total, "rejected_by_reason": dict(self.rejects.by_reason),
                 "latency_ms": {"p50": float(np.percentile(lat, 50)),
                                "p99": float(np.percentile(lat, 99)), "max": float(lat.max()),
