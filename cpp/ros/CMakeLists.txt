@@ -5,8 +5,12 @@
 #                     person detector, guarded LCM decoders (core + generated pas_lcm headers),
 #                     the policy file's geometry (model_metadata)
 #   pas_deploy_tests  GoogleTest suite of pas_deploy (when GTest is found)
-#   pas_driver        ROS 1 driver node      } when roscpp, tf2_ros, sensor_msgs, geometry_msgs and
-#   pas_fake_robot    ROS 1 fake robot node  } nav_msgs are found with pkg-config
+#   pas_driver_lib    the driver's code: ObservationStream (inputs -> observations) and the ROS
+#                     I/O class Driver                      } when roscpp, tf2_ros, sensor_msgs,
+#   pas_driver        ROS 1 driver node                     } geometry_msgs and nav_msgs are
+#   pas_fake_robot    ROS 1 fake robot node                 } found with pkg-config
+#   pas_replay        a rosbag of the driver's inputs -> its observations (LCM log), through
+#                     pas_driver_lib (python -m pas.replay); when rosbag_storage is also found
 #
 # The nodes are also placed in <build>/ros/pas_ros/ beside a generated package.xml, with
 # pas_infer and pas_lcm_hub wrapper scripts, so that with ROS_PACKAGE_PATH=<build>/ros roslaunch
@@ -49,12 +53,45 @@ endif()
 message(STATUS "pas: building the ROS 1 driver and fake robot (roscpp ${PAS_ROS1_roscpp_VERSION})")
 
 set(PAS_ROS_PKG_DIR ${CMAKE_BINARY_DIR}/ros/pas_ros)
-add_executable(pas_driver nodes/driver_node.cc src/driver.cc)
-target_link_libraries(pas_driver PRIVATE pas_deploy PkgConfig::PAS_ROS1 lcm Threads::Threads)
+add_library(pas_driver_lib STATIC src/driver.cc src/observation_stream.cc)
+target_link_libraries(pas_driver_lib PUBLIC pas_deploy PkgConfig::PAS_ROS1 lcm Threads::Threads)
+target_compile_options(pas_driver_lib PRIVATE -Wall -Wextra)
+add_executable(pas_driver nodes/driver_node.cc)
+target_link_libraries(pas_driver PRIVATE pas_driver_lib)
 add_executable(pas_fake_robot nodes/fake_robot_node.cc src/fake_robot.cc)
 target_link_libraries(pas_fake_robot PRIVATE pas_core PkgConfig::PAS_ROS1)
 target_include_directories(pas_fake_robot PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-foreach(t pas_driver pas_fake_robot)
+set(PAS_ROS_NODES pas_driver pas_fake_robot)
+
+# rosbag_storage (librosbag-storage-dev) for pas_replay. Its pkg-config file requires pluginlib,
+# which Debian ships without one (and whose CMake config needs ament), and rosbag/bag.h includes
+# pluginlib's headers, which include class_loader's, ament_index_cpp's, rcpputils' and rcutils':
+# so the library and each header directory are found one by one.
+find_library(PAS_ROSBAG_STORAGE_LIB rosbag_storage)
+set(PAS_ROSBAG_INCLUDE_DIRS)
+set(PAS_ROSBAG_FOUND ${PAS_ROSBAG_STORAGE_LIB})
+foreach(h rosbag/bag.h pluginlib/class_loader.hpp class_loader/class_loader.hpp
+          ament_index_cpp/get_resource.hpp rcpputils/shared_library.hpp rcutils/logging_macros.h)
+  string(MAKE_C_IDENTIFIER "PAS_INC_${h}" var)
+  find_path(${var} ${h} PATH_SUFFIXES pluginlib class_loader ament_index_cpp rcpputils rcutils)
+  if(${var})
+    list(APPEND PAS_ROSBAG_INCLUDE_DIRS ${${var}})
+  else()
+    set(PAS_ROSBAG_FOUND OFF)
+  endif()
+endforeach()
+if(PAS_ROSBAG_FOUND)
+  add_executable(pas_replay tools/replay.cc)
+  target_include_directories(pas_replay SYSTEM PRIVATE ${PAS_ROSBAG_INCLUDE_DIRS})
+  # boost/property_tree's JSON writer still includes the deprecated boost/bind.hpp
+  target_compile_definitions(pas_replay PRIVATE BOOST_BIND_GLOBAL_PLACEHOLDERS)
+  target_link_libraries(pas_replay PRIVATE pas_driver_lib ${PAS_ROSBAG_STORAGE_LIB}
+                        console_bridge)
+  list(APPEND PAS_ROS_NODES pas_replay)
+else()
+  message(STATUS "pas: rosbag_storage not found, skipping pas_replay (python -m pas.replay)")
+endif()
+foreach(t ${PAS_ROS_NODES})
   target_compile_options(${t} PRIVATE -Wall -Wextra)
   set_target_properties(${t} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PAS_ROS_PKG_DIR})
 endforeach()

@@ -21,14 +21,6 @@ namespace pas_ros {
 
 namespace {
 
-double yaw_of(const geometry_msgs::Quaternion& q) {
-  return std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
-}
-
-bool finite_quat(const geometry_msgs::Quaternion& q) {
-  return std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z) && std::isfinite(q.w);
-}
-
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -83,59 +75,79 @@ bool port_accepts(const std::string& host, int port) {
 
 // ---- parameters: the one block -----------------------------------------------------------------
 
-DriverParams DriverParams::from_ros(const ros::NodeHandle& pnh) {
+namespace {
+
+// The ROS parameter server under pas_driver's private namespace.
+class RosSource : public DriverParams::Source {
+ public:
+  explicit RosSource(const ros::NodeHandle& pnh) : pnh_(pnh) {}
+  bool has(const std::string& key) const override { return pnh_.hasParam(key); }
+  void get(const std::string& key, std::string& v) const override { pnh_.param(key, v, v); }
+  void get(const std::string& key, double& v) const override { pnh_.param(key, v, v); }
+  void get(const std::string& key, int& v) const override { pnh_.param(key, v, v); }
+  void get(const std::string& key, bool& v) const override { pnh_.param(key, v, v); }
+
+ private:
+  const ros::NodeHandle& pnh_;
+};
+
+}  // namespace
+
+DriverParams DriverParams::from_ros(const ros::NodeHandle& pnh) { return read(RosSource(pnh)); }
+
+DriverParams DriverParams::read(const Source& src) {
   DriverParams p;
-  pnh.param("lcm_url", p.lcm_url, p.lcm_url);
-  pnh.param("observation_channel", p.observation_channel, p.observation_channel);
-  pnh.param("command_channel", p.command_channel, p.command_channel);
-  pnh.param("heartbeat_channel", p.heartbeat_channel, p.heartbeat_channel);
-  pnh.param("map_frame", p.map_frame, p.map_frame);
-  pnh.param("base_frame", p.base_frame, p.base_frame);
+  src.get("lcm_url", p.lcm_url);
+  src.get("observation_channel", p.observation_channel);
+  src.get("command_channel", p.command_channel);
+  src.get("heartbeat_channel", p.heartbeat_channel);
+  src.get("map_frame", p.map_frame);
+  src.get("base_frame", p.base_frame);
   std::string kinematics = "unicycle";
-  pnh.param("kinematics", kinematics, kinematics);
+  src.get("kinematics", kinematics);
   if (kinematics != "unicycle" && kinematics != "holonomic")
     throw std::invalid_argument("kinematics must be unicycle or holonomic, got " + kinematics);
   p.gate.unicycle = kinematics == "unicycle";
-  pnh.param("time_step", p.time_step, p.time_step);
-  pnh.param("grid_frames", p.grid_frames, p.grid_frames);
-  pnh.param("grid_size", p.grid.size, p.grid.size);
-  pnh.param("grid_resolution", p.grid.resolution, p.grid.resolution);
-  pnh.param("grid_fov_radius", p.grid.fov_radius, p.grid.fov_radius);
-  pnh.param("grid_num_beams", p.laser.num_beams, p.laser.num_beams);
-  pnh.param("grid_range_max", p.laser.range_max, p.laser.range_max);
-  pnh.param("model", p.model, p.model);
+  src.get("time_step", p.time_step);
+  src.get("grid_frames", p.grid_frames);
+  src.get("grid_size", p.grid.size);
+  src.get("grid_resolution", p.grid.resolution);
+  src.get("grid_fov_radius", p.grid.fov_radius);
+  src.get("grid_num_beams", p.laser.num_beams);
+  src.get("grid_range_max", p.laser.range_max);
+  src.get("model", p.model);
   if (!p.model.empty()) {
     // The policy input comes from the model; a parameter that is set must agree with it.
     std::vector<std::string> given;
     for (const char* k : {"kinematics", "time_step", "grid_frames", "grid_size", "grid_resolution",
                           "grid_fov_radius", "grid_num_beams", "grid_range_max"})
-      if (pnh.hasParam(k)) given.push_back(k);
+      if (src.has(k)) given.push_back(k);
     p.take_model_geometry(read_model_geometry(p.model), given);
   }
-  pnh.param("person_radius", p.person_radius, p.person_radius);
-  pnh.param("builtin_detector", p.builtin_detector, p.builtin_detector);
-  pnh.param("detections_timeout", p.detections_timeout, p.detections_timeout);
-  pnh.param("detector_max_range", p.detector.max_range, p.detector.max_range);
-  pnh.param("detector_jump_distance", p.detector.jump_distance, p.detector.jump_distance);
-  pnh.param("detector_min_points", p.detector.min_points, p.detector.min_points);
-  pnh.param("detector_min_width", p.detector.min_width, p.detector.min_width);
-  pnh.param("detector_max_width", p.detector.max_width, p.detector.max_width);
+  src.get("person_radius", p.person_radius);
+  src.get("builtin_detector", p.builtin_detector);
+  src.get("detections_timeout", p.detections_timeout);
+  src.get("detector_max_range", p.detector.max_range);
+  src.get("detector_jump_distance", p.detector.jump_distance);
+  src.get("detector_min_points", p.detector.min_points);
+  src.get("detector_min_width", p.detector.min_width);
+  src.get("detector_max_width", p.detector.max_width);
   p.detector.person_radius = p.person_radius;
-  pnh.param("max_linear_speed", p.gate.max_linear_speed, p.gate.max_linear_speed);
-  pnh.param("max_angular_speed", p.gate.max_angular_speed, p.gate.max_angular_speed);
-  pnh.param("max_linear_accel", p.gate.max_linear_accel, p.gate.max_linear_accel);
-  pnh.param("max_angular_accel", p.gate.max_angular_accel, p.gate.max_angular_accel);
-  pnh.param("command_timeout", p.gate.command_timeout, p.gate.command_timeout);
-  pnh.param("zero_hold", p.gate.zero_hold, p.gate.zero_hold);
-  pnh.param("max_observation_age", p.gate.max_observation_age, p.gate.max_observation_age);
-  pnh.param("publish_rate", p.publish_rate, p.publish_rate);
-  pnh.param("scan_timeout", p.scan_timeout, p.scan_timeout);
-  pnh.param("odom_timeout", p.odom_timeout, p.odom_timeout);
-  pnh.param("tf_timeout", p.tf_timeout, p.tf_timeout);
-  pnh.param("goal_tolerance", p.goal_tolerance, p.goal_tolerance);
-  pnh.param("max_goal_distance", p.max_goal_distance, p.max_goal_distance);
-  pnh.param("latency_log", p.latency_log, p.latency_log);
-  pnh.param("lcm_connect_timeout", p.lcm_connect_timeout, p.lcm_connect_timeout);
+  src.get("max_linear_speed", p.gate.max_linear_speed);
+  src.get("max_angular_speed", p.gate.max_angular_speed);
+  src.get("max_linear_accel", p.gate.max_linear_accel);
+  src.get("max_angular_accel", p.gate.max_angular_accel);
+  src.get("command_timeout", p.gate.command_timeout);
+  src.get("zero_hold", p.gate.zero_hold);
+  src.get("max_observation_age", p.gate.max_observation_age);
+  src.get("publish_rate", p.publish_rate);
+  src.get("scan_timeout", p.scan_timeout);
+  src.get("odom_timeout", p.odom_timeout);
+  src.get("tf_timeout", p.tf_timeout);
+  src.get("goal_tolerance", p.goal_tolerance);
+  src.get("max_goal_distance", p.max_goal_distance);
+  src.get("latency_log", p.latency_log);
+  src.get("lcm_connect_timeout", p.lcm_connect_timeout);
   p.validate();
   return p;
 }
@@ -233,12 +245,13 @@ Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
     : p_(DriverParams::from_ros(pnh)),
       nh_(nh),
       pnh_(pnh),
-      tf_listener_(tf_buffer_),
       t0_(Clock::now()),
       gate_(p_.gate),
-      stack_(p_.grid, p_.laser, p_.grid_frames),
-      beams_(p_.laser.num_beams),
-      stack_buf_(static_cast<std::size_t>(p_.grid_frames) * p_.grid.num_cells()) {
+      stream_(p_, tf_buffer_,
+              {[this](const ObservationStream::Observation& ob, const ObservationStream::Now&) {
+                 send_observation_locked(ob);
+               },
+               [this](double now) { gate_.stop(now); }}) {
   // The LCM link is made (and remade) by the LCM thread: the hub may start after us (roslaunch
   // starts nodes together) or not at all; until it answers, no observation goes out, so no
   // command comes back and the robot stays stopped.
@@ -254,6 +267,10 @@ Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
                            ros::TransportHints().tcpNoDelay());
   odom_sub_ = nh_.subscribe("odom", 20, &Driver::on_odom, this, ros::TransportHints().tcpNoDelay());
   goal_sub_ = nh_.subscribe("move_base_simple/goal", 2, &Driver::on_goal, this);
+  // As tf2_ros::TransformListener subscribes, but on this callback queue.
+  tf_sub_ = nh_.subscribe("/tf", 100, &Driver::on_tf, this, ros::TransportHints().tcpNoDelay());
+  tf_static_sub_ = nh_.subscribe("/tf_static", 100, &Driver::on_tf_static, this,
+                                 ros::TransportHints().tcpNoDelay());
   timer_ = nh_.createWallTimer(ros::WallDuration(1.0 / p_.publish_rate), &Driver::on_timer, this);
   lcm_thread_ = std::thread(&Driver::lcm_loop, this);
   ROS_INFO("pas_driver: %s, lcm %s, limits v %.2f m/s w %.2f rad/s, watchdog %.0f ms",
@@ -287,8 +304,8 @@ Driver::~Driver() {
                static_cast<unsigned long long>(lcm_rejects_.total()),
                static_cast<unsigned long long>(gate_.accepted()),
                static_cast<unsigned long long>(refused),
-               static_cast<unsigned long long>(bad_scans_),
-               static_cast<unsigned long long>(bad_goals_));
+               static_cast<unsigned long long>(stream_.bad_scans()),
+               static_cast<unsigned long long>(stream_.bad_goals()));
 }
 
 double Driver::steady_now() const {
@@ -367,178 +384,42 @@ void Driver::lcm_loop() {
   }
 }
 
-std::optional<Driver::Pose2> Driver::lookup(const std::string& frame, const ros::Time& at) {
-  try {
-    const ros::Time when =
-        !at.isZero() && tf_buffer_.canTransform(p_.map_frame, frame, at) ? at : ros::Time(0);
-    const auto t = tf_buffer_.lookupTransform(p_.map_frame, frame, when);
-    const auto& tr = t.transform.translation;
-    if (!std::isfinite(tr.x) || !std::isfinite(tr.y) || !finite_quat(t.transform.rotation))
-      return std::nullopt;
-    return Pose2{tr.x, tr.y, yaw_of(t.transform.rotation), t.header.stamp};
-  } catch (const tf2::TransformException&) {
-    return std::nullopt;
-  }
-}
-
-// ---- inputs --------------------------------------------------------------------------------------
+// ---- inputs: the stream decides, the driver sends ----------------------------------------------
 
 void Driver::on_odom(const nav_msgs::Odometry::ConstPtr& msg) {
-  const auto& tw = msg->twist.twist;
-  if (!std::isfinite(tw.linear.x) || !std::isfinite(tw.linear.y) || !std::isfinite(tw.angular.z))
-    return;  // not fresh: the odometry watchdog will stop the robot
   std::lock_guard<std::mutex> lock(mu_);
-  odom_ = *msg;
-  last_odom_ = steady_now();
-  if (pending_ && msg->header.stamp >= pending_->msg->header.stamp) send_pending_locked();
+  stream_.on_odom(msg, now());
 }
 
 void Driver::on_detections(const geometry_msgs::PoseArray::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mu_);
-  detections_ = msg;
-  detections_time_ = steady_now();
+  stream_.on_detections(msg, now());
 }
 
 void Driver::on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg) {
-  const auto& pos = msg->pose.position;
-  std::string why;
-  const std::string& f = msg->header.frame_id;
-  const std::string fr = !f.empty() && f[0] == '/' ? f.substr(1) : f;
-  if (!std::isfinite(pos.x) || !std::isfinite(pos.y) || !std::isfinite(pos.z) ||
-      !finite_quat(msg->pose.orientation))
-    why = "non-finite";
-  else if (fr.empty())  // ambiguous: a map goal, or one relative to the robot?
-    why = "empty header.frame_id; give it as '" + p_.map_frame + "'";
-  else if (fr != p_.map_frame)
-    why = "frame '" + fr + "' is not " + p_.map_frame;
-  const auto base = lookup(p_.base_frame);
-  if (why.empty() && base && std::hypot(pos.x - base->x, pos.y - base->y) > p_.max_goal_distance)
-    why = "farther than max_goal_distance";
-  if (why.empty() && !base && std::hypot(pos.x, pos.y) > 1e4) why = "absurdly far";
+  const auto base = stream_.lookup(p_.base_frame);
   std::lock_guard<std::mutex> lock(mu_);
-  if (!why.empty()) {
-    ++bad_goals_;
-    ROS_WARN("pas_driver: goal rejected (%s); keeping the current state", why.c_str());
-    return;
-  }
-  const double now = steady_now();
-  goal_x_ = pos.x;
-  goal_y_ = pos.y;
-  goal_active_ = true;
-  ++episode_id_;
-  pending_.reset();
-  stack_.reset();
-  gate_.stop(now);  // the old goal's commands are void
-  next_obs_due_ = ros::Time(0);
-  ROS_INFO("pas_driver: new goal (%.2f, %.2f) in %s, episode %lld", goal_x_, goal_y_,
-           p_.map_frame.c_str(), static_cast<long long>(episode_id_));
+  stream_.on_goal(msg, base, now());
+}
+
+void Driver::on_tf(const ros::MessageEvent<const tf2_msgs::TFMessage>& ev) {
+  std::lock_guard<std::mutex> lock(mu_);
+  stream_.on_tf(*ev.getConstMessage(), false, ev.getPublisherName(), now());
+}
+
+void Driver::on_tf_static(const ros::MessageEvent<const tf2_msgs::TFMessage>& ev) {
+  std::lock_guard<std::mutex> lock(mu_);
+  stream_.on_tf(*ev.getConstMessage(), true, ev.getPublisherName(), now());
 }
 
 void Driver::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg) {
-  ScanData s;
-  s.angle_min = msg->angle_min;
-  s.angle_increment = msg->angle_increment;
-  s.range_min = msg->range_min;
-  s.range_max = msg->range_max;
-  s.ranges = msg->ranges;
-  const std::string bad = check_scan(s, msg->angle_max);
   std::lock_guard<std::mutex> lock(mu_);
-  const double now = steady_now();
-  if (!bad.empty()) {
-    ++bad_scans_;
-    ROS_WARN_THROTTLE(5.0, "pas_driver: scan rejected (%s), %llu so far", bad.c_str(),
-                      static_cast<unsigned long long>(bad_scans_));
-    return;
-  }
-  last_scan_ = now;
-  if (!goal_active_) return;
-  const auto base = lookup(p_.base_frame, msg->header.stamp);
-  if (base && reached_goal_locked(*base, now)) return;
-  // Observations every time_step on the scan clock: the first scan at or after the due time
-  // (half a scan period early is on time).
-  const double period = msg->scan_time > 0 && std::isfinite(msg->scan_time) ? msg->scan_time : 0.1;
-  if (!next_obs_due_.isZero() && msg->header.stamp.toSec() < next_obs_due_.toSec() - period / 2)
-    return;
-  const auto laser = lookup(msg->header.frame_id, msg->header.stamp);
-  if (!base || !laser) {
-    ROS_WARN_THROTTLE(2.0, "pas_driver: no TF %s -> %s / %s", p_.map_frame.c_str(),
-                      p_.base_frame.c_str(), msg->header.frame_id.c_str());
-    return;
-  }
-  last_tf_stamp_ = base->stamp;
-  tf_ok_ = true;
-  pose_yaw_ = base->yaw;
-  if (!inputs_ok_locked(now)) return;  // stale odometry or TF: no observation, no command
-  // Next due time: one period on; after a gap of more than a period, restart the schedule.
-  const double t = msg->header.stamp.toSec();
-  const double due = next_obs_due_.toSec();
-  next_obs_due_ = ros::Time(next_obs_due_.isZero() || t - due > p_.time_step ? t + p_.time_step
-                                                                            : due + p_.time_step);
-  pending_ = PendingScan{msg, *base, *laser, std::move(s), now};
-  // The robot state needs the velocity at the scan's time: wait for that odometry (it may
-  // arrive just after the scan), at most odom_wait (then the newest is used).
-  if (odom_.header.stamp >= msg->header.stamp) send_pending_locked();
+  stream_.on_scan(msg, now());
 }
 
-void Driver::send_pending_locked() {
-  if (!pending_) return;
-  const PendingScan p = std::move(*pending_);
-  pending_.reset();
-  if (!goal_active_) return;
-  timing_[obs_seq_ + 1] = ObsTiming{p.msg->header.stamp, p.receipt, 0.0};
-  send_observation_locked(*p.msg, p.base, p.laser, p.data);
-}
-
-void Driver::send_observation_locked(const sensor_msgs::LaserScan& scan, const Pose2& base,
-                                     const Pose2& laser, const ScanData& data) {
-  const double now = steady_now();
-  resample_scan(data, p_.laser, 0.0, beams_.data());
-  // People: fresh PoseArray detections in the map frame, else the built-in detector.
-  std::vector<pas::Circle> people;
-  if (detections_ && now - detections_time_ <= p_.detections_timeout) {
-    const auto df = lookup(detections_->header.frame_id, detections_->header.stamp);
-    if (df) {
-      const double c = std::cos(df->yaw), s = std::sin(df->yaw);
-      for (const auto& ps : detections_->poses) {
-        const double x = ps.position.x, y = ps.position.y;
-        if (!std::isfinite(x) || !std::isfinite(y) || std::hypot(x, y) > 50.0) continue;
-        people.push_back({pas::Vec2(df->x + c * x - s * y, df->y + s * x + c * y),
-                          p_.person_radius});
-      }
-    }
-  } else if (p_.builtin_detector) {
-    const double c = std::cos(laser.yaw), s = std::sin(laser.yaw);
-    for (const pas::Vec2& q : detect_people(data, p_.detector))
-      people.push_back({pas::Vec2(laser.x + c * q.x() - s * q.y(), laser.y + s * q.x() + c * q.y()),
-                        p_.person_radius});
-  }
-  stack_.push(pas::Vec2(base.x, base.y), laser.yaw, beams_.data(), people);
-  stack_.copy_stack(stack_buf_.data());
-
-  // Robot state: odometry twist (base_link) rotated into the map frame.
-  const auto& tw = odom_.twist.twist;
-  const double c = std::cos(base.yaw), s = std::sin(base.yaw);
-  pas_lcm::observation_t& o = obs_;
-  o.utime = static_cast<std::int64_t>(scan.header.stamp.toNSec() / 1000);
-  o.seq = ++obs_seq_;
-  o.schema_version = kSchemaVersion;
-  o.episode_id = episode_id_;
-  o.kinematics = p_.gate.unicycle ? 1 : 0;
-  o.x = base.x;
-  o.y = base.y;
-  o.theta = base.yaw;
-  o.vx = c * tw.linear.x - s * tw.linear.y;
-  o.vy = s * tw.linear.x + c * tw.linear.y;
-  o.v = tw.linear.x;
-  o.omega = tw.angular.z;
-  o.goal_x = goal_x_;
-  o.goal_y = goal_y_;
-  o.time_step = p_.time_step;
-  o.resolution = p_.grid.resolution;
-  o.num_frames = p_.grid_frames;
-  o.rows = o.cols = p_.grid.size;
-  o.num_cells = static_cast<std::int32_t>(stack_buf_.size());
-  o.grid.assign(stack_buf_.begin(), stack_buf_.end());
+void Driver::send_observation_locked(const ObservationStream::Observation& ob) {
+  const pas_lcm::observation_t& o = ob.msg;
+  timing_[o.seq] = ObsTiming{ob.scan_stamp, ob.scan_receipt, 0.0};
   if (lcm_up_) {
     lcm_->publish(p_.observation_channel, &o);
     gate_.note_observation(o.seq, o.utime, steady_now());
@@ -548,34 +429,19 @@ void Driver::send_observation_locked(const sensor_msgs::LaserScan& scan, const P
 
   if (grid_pub_.getNumSubscribers() > 0) {
     nav_msgs::OccupancyGrid g;
-    g.header.stamp = scan.header.stamp;
+    g.header.stamp = ob.scan_stamp;
     g.header.frame_id = p_.map_frame;
-    g.info.map_load_time = scan.header.stamp;
+    g.info.map_load_time = ob.scan_stamp;
     g.info.resolution = static_cast<float>(p_.grid.resolution);
     g.info.width = g.info.height = p_.grid.size;
     const double half = 0.5 * p_.grid.size * p_.grid.resolution;
-    g.info.origin.position.x = base.x - half;
-    g.info.origin.position.y = base.y - half;
+    g.info.origin.position.x = o.x - half;
+    g.info.origin.position.y = o.y - half;
     g.info.origin.orientation.w = 1.0;
     g.data.resize(p_.grid.num_cells());
-    to_occupancy_values(stack_.newest(), p_.grid.num_cells(), g.data.data());
+    to_occupancy_values(ob.newest, p_.grid.num_cells(), g.data.data());
     grid_pub_.publish(g);
   }
-}
-
-bool Driver::reached_goal_locked(const Pose2& base, double now) {
-  if (!goal_active_ || std::hypot(base.x - goal_x_, base.y - goal_y_) >= p_.goal_tolerance)
-    return false;
-  ROS_INFO("pas_driver: goal (%.2f, %.2f) reached", goal_x_, goal_y_);
-  goal_active_ = false;
-  gate_.stop(now);
-  return true;
-}
-
-bool Driver::inputs_ok_locked(double now) {
-  const bool tf_fresh = tf_ok_ && (ros::Time::now() - last_tf_stamp_).toSec() <= p_.tf_timeout;
-  return goal_active_ && now - last_scan_ <= p_.scan_timeout &&
-         now - last_odom_ <= p_.odom_timeout && tf_fresh;
 }
 
 // ---- commands ------------------------------------------------------------------------------------
@@ -598,7 +464,7 @@ void Driver::on_lcm_command(const lcm::ReceiveBuffer* rbuf, const std::string&) 
   if (c.unicycle) {
     c.vel = {m.v, 0.0, m.omega};
   } else {  // map frame -> base_link with the newest heading
-    const double cy = std::cos(pose_yaw_), sy = std::sin(pose_yaw_);
+    const double cy = std::cos(stream_.pose_yaw()), sy = std::sin(stream_.pose_yaw());
     c.vel = {cy * m.vx + sy * m.vy, -sy * m.vx + cy * m.vy, 0.0};
   }
   const double now = steady_now();
@@ -656,11 +522,12 @@ void Driver::on_lcm_heartbeat(const lcm::ReceiveBuffer* rbuf, const std::string&
 
 void Driver::publish_locked(double now) {
   const bool was_active = gate_.active();
-  const auto out = gate_.output(now, inputs_ok_locked(now));
+  const ObservationStream::Now at{now, ros::Time::now()};
+  const auto out = gate_.output(now, stream_.inputs_ok(at));
   if (was_active && !gate_.active() && !warned_watchdog_) {
     warned_watchdog_ = true;
-    ROS_WARN("pas_driver: stopping: %s", !goal_active_ ? "no active goal"
-                                         : inputs_ok_locked(now) ? "no fresh valid command"
+    ROS_WARN("pas_driver: stopping: %s", !stream_.goal_active() ? "no active goal"
+                                         : stream_.inputs_ok(at) ? "no fresh valid command"
                                                                  : "stale scan, odometry or TF");
   }
   if (!out) return;
@@ -672,16 +539,10 @@ void Driver::publish_locked(double now) {
 }
 
 void Driver::on_timer(const ros::WallTimerEvent&) {
-  const auto base = lookup(p_.base_frame);
+  const auto base = stream_.lookup(p_.base_frame);
   std::lock_guard<std::mutex> lock(mu_);
   const double now = steady_now();
-  if (base) {
-    last_tf_stamp_ = base->stamp;
-    tf_ok_ = true;
-    pose_yaw_ = base->yaw;
-    reached_goal_locked(*base, now);
-  }
-  if (pending_ && now - pending_->receipt > kOdomWait) send_pending_locked();
+  stream_.on_tick(base, {now, ros::Time::now()});
   publish_locked(now);
 }
 

@@ -2,10 +2,13 @@
 //
 // Subscribes: scan (sensor_msgs/LaserScan), detections (geometry_msgs/PoseArray, e.g.
 // DR-SPAAM's /dr_spaam_detections), odom (nav_msgs/Odometry), move_base_simple/goal
-// (geometry_msgs/PoseStamped), TF map -> base_link and map -> laser frame.
+// (geometry_msgs/PoseStamped), /tf and /tf_static (for map -> base_link and map -> laser frame;
+// on the same callback queue as the rest, not a tf2_ros listener thread).
 // Publishes: cmd_vel (geometry_msgs/Twist), ~grid (nav_msgs/OccupancyGrid, the newest O_t).
 // LCM: observation_t out, velocity_cmd_t and heartbeat_t in (guarded decode).
 // Parameters: read once in DriverParams::from_ros, documented in launch/driver_params.yaml.
+// What the inputs make of the observations is ObservationStream (observation_stream.h), which
+// pas_replay runs on a rosbag of the same inputs; this class is the ROS and LCM I/O around it.
 #pragma once
 
 #include <atomic>
@@ -26,13 +29,14 @@
 #include <nav_msgs/Odometry.h>
 #include <ros/ros.h>
 #include <sensor_msgs/LaserScan.h>
-#include <tf2_ros/buffer.h>
-#include <tf2_ros/transform_listener.h>
+#include <tf2/buffer_core.h>
+#include <tf2_msgs/TFMessage.h>
 
 #include "pas_ros/cluster_detector.h"
 #include "pas_ros/command_gate.h"
 #include "pas_ros/lcm_guard.h"
 #include "pas_ros/model_metadata.h"
+#include "pas_ros/observation_stream.h"
 #include "pas_ros/scan_conversion.h"
 
 namespace pas_ros {
@@ -66,7 +70,20 @@ struct DriverParams {
   std::string latency_log;          // CSV of per-observation latencies ("" = none)
   std::string model;                // the policy file: its metadata sets the policy input
 
-  static DriverParams from_ros(const ros::NodeHandle& pnh);  // the one parameter block
+  // Where read() finds a parameter: the ROS parameter server (from_ros, pas_driver) or
+  // rosrun-style name:=value arguments (pas_replay). get() leaves `v` unchanged when the key is
+  // absent or has another type, as ros::NodeHandle::param does.
+  class Source {
+   public:
+    virtual ~Source() = default;
+    virtual bool has(const std::string& key) const = 0;
+    virtual void get(const std::string& key, std::string& v) const = 0;
+    virtual void get(const std::string& key, double& v) const = 0;
+    virtual void get(const std::string& key, int& v) const = 0;
+    virtual void get(const std::string& key, bool& v) const = 0;
+  };
+  static DriverParams read(const Source& src);                // the one parameter block
+  static DriverParams from_ros(const ros::NodeHandle& pnh);  // read() from ~ of pas_driver
   void validate() const;
   // Kinematics, time step, grid and laser layout from the model; each parameter named in
   // `given` must already agree, else std::invalid_argument with one line naming every mismatch.
@@ -81,11 +98,14 @@ class Driver {
  private:
   using Clock = std::chrono::steady_clock;
   double steady_now() const;
+  ObservationStream::Now now() const { return {steady_now(), ros::Time::now()}; }
 
   void on_scan(const sensor_msgs::LaserScan::ConstPtr& msg);
   void on_detections(const geometry_msgs::PoseArray::ConstPtr& msg);
   void on_odom(const nav_msgs::Odometry::ConstPtr& msg);
   void on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg);
+  void on_tf(const ros::MessageEvent<const tf2_msgs::TFMessage>& ev);
+  void on_tf_static(const ros::MessageEvent<const tf2_msgs::TFMessage>& ev);
   void on_timer(const ros::WallTimerEvent&);
   void on_lcm_command(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_lcm_heartbeat(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
@@ -95,40 +115,16 @@ class Driver {
   void check_inference_locked(double now);  // the one-time "no inference process" line
   std::string start_commands() const;  // how to start the hub and pas.infer for this driver
 
-  // Pose of `frame` in the map frame at the latest time: (x, y, yaw, stamp); nullopt if unknown.
-  struct Pose2 {
-    double x, y, yaw;
-    ros::Time stamp;
-  };
-  // At time `at` when TF has it (a scan's own stamp: the grid is centred where the robot was when
-  // the scan was taken, as in the core env), else at the latest time.
-  std::optional<Pose2> lookup(const std::string& frame, const ros::Time& at = ros::Time(0));
-  // Ends the episode (stops the robot) when `base` is within goal_tolerance of the goal. Checked
-  // on every scan and timer tick, not only at observations: at 2 m/s the robot moves 0.5 m per
-  // 0.25 s time step and would pass through the tolerance between two observations.
-  bool reached_goal_locked(const Pose2& base, double now);
-  bool inputs_ok_locked(double now);  // goal active, scan, odom and TF fresh
   void publish_locked(double now);     // gate output -> cmd_vel
-  void send_observation_locked(const sensor_msgs::LaserScan& scan, const Pose2& base,
-                               const Pose2& laser, const ScanData& data);
-
-  // A scan due as an observation, waiting for the odometry of its stamp.
-  struct PendingScan {
-    sensor_msgs::LaserScan::ConstPtr msg;
-    Pose2 base, laser;
-    ScanData data;
-    double receipt;  // steady time [s]
-  };
-  static constexpr double kOdomWait = 0.05;  // [s]; then the newest odometry is used
-  void send_pending_locked();
+  // stream_'s observation: out on LCM (when the link is up) and ~grid, noted by the gate.
+  void send_observation_locked(const ObservationStream::Observation& ob);
 
   DriverParams p_;
   ros::NodeHandle nh_, pnh_;
-  ros::Subscriber scan_sub_, det_sub_, odom_sub_, goal_sub_;
+  ros::Subscriber scan_sub_, det_sub_, odom_sub_, goal_sub_, tf_sub_, tf_static_sub_;
   ros::Publisher cmd_pub_, grid_pub_;
   ros::WallTimer timer_;
-  tf2_ros::Buffer tf_buffer_;
-  tf2_ros::TransformListener tf_listener_;
+  tf2::BufferCore tf_buffer_;  // written by stream_.on_tf only, under mu_
   std::unique_ptr<lcm::LCM> lcm_;  // replaced by the LCM thread only, under mu_
   std::thread lcm_thread_;
   std::atomic<bool> running_{true};
@@ -136,22 +132,7 @@ class Driver {
   std::mutex mu_;  // guards everything below
   Clock::time_point t0_;
   CommandGate gate_;
-  ObservationStack stack_;
-  std::vector<float> beams_;
-  std::vector<std::uint8_t> stack_buf_;
-  pas_lcm::observation_t obs_;
-  std::int64_t obs_seq_ = 0, episode_id_ = 0;
-  bool goal_active_ = false;
-  double goal_x_ = 0, goal_y_ = 0;
-  ros::Time next_obs_due_;
-  double last_scan_ = -1e9, last_odom_ = -1e9;
-  ros::Time last_tf_stamp_;
-  bool tf_ok_ = false;
-  double pose_yaw_ = 0.0;
-  nav_msgs::Odometry odom_;
-  std::optional<PendingScan> pending_;
-  geometry_msgs::PoseArray::ConstPtr detections_;
-  double detections_time_ = -1e9;
+  ObservationStream stream_;
   std::int64_t last_answered_obs_ = 0;
   struct ObsTiming {
     ros::Time scan_stamp;
@@ -161,7 +142,6 @@ class Driver {
   std::vector<double> chain_ms_;
   std::ofstream latency_log_;
   RejectCounts lcm_rejects_;
-  std::uint64_t bad_scans_ = 0, bad_goals_ = 0;
   int infer_state_ = -1;
   bool warned_watchdog_ = false;
   // The LCM link: each missing piece is reported once, and again only after it came back.
