@@ -1,11 +1,14 @@
-# The quick PaS-VAE preset on the cheaper frame: the same method, losses and env as
-# configs/quick.yaml, with the encoder on a quarter of the pixels and larger rollouts.
+# The quick PaS-VAE preset on the cheaper frame and the faster loop: the same method, losses
+# and env as configs/quick.yaml, with the encoder on a quarter of the pixels, 8-step training
+# sequences and an actor thread beside the learner.
 #   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_fast \
-#       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"
-#   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast
+#       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"   # ~2 min
+#   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast     # 14-17 min
+#   python -m pas.select --run runs/quick_fast --threads 1
 #   python -m pas.bench --training --preset quick_fast --json     # its frames/s here
-# Measured: at 1M steps it learns less than configs/quick.yaml (median 73.0% against 81.0%,
-# docs/results/quick_fast/): a quarter of the gradient steps per frame. Not the quick preset.
+# Measured (docs/results/quick_fast/): three seeds at 1M steps tested 85.4, 88.6 and 90.2% on the
+# 500 test seeds (median 88.6%; quick.yaml: median 81.0% over twelve), at 1994 frames/s against
+# quick.yaml's 509 on the same machine (3.9x, docs/performance.md). About 4M steps fit an hour.
 method: pas-vae
 model:
   encoder: vae
