@@ -1,8 +1,7 @@
 # The quick PaS-VAE preset on the cheaper frame and the faster loop: the same method, losses
 # and env as configs/quick.yaml, with the encoder on a quarter of the pixels, 8-step training
 # sequences and an actor thread beside the learner.
-#   python -m pas.pretrain --config configs/gt_vae_quick.yaml --out runs/gt_vae_fast \
-#       --set env.grid.size=50 env.grid.resolution=0.2 "model.channels=[8,16,32,16]"   # ~2 min
+#   python -m pas.pretrain --config configs/gt_vae_fast.yaml --out runs/gt_vae_fast    # ~2 min
 #   python -m pas.train --config configs/quick_fast.yaml --out runs/quick_fast     # 14-17 min
 #   python -m pas.select --run runs/quick_fast --threads 1
 #   python -m pas.bench --training --preset quick_fast --json     # its frames/s here

@@ -53,8 +53,8 @@ def test_a_flat_validation_loss_stops_the_run(tmp_path):
 def test_config_files_apply_in_order_like_pas_train():
     from pas.learn.pretrain import cli_overrides, parse_args
 
-    args = parse_args(["--config", "configs/gt_vae_fast.yaml", "--config", "configs/turtlebot.yaml",
-                       "--out", "x", "--epochs", "3"])
+    args = parse_args(["--config", "configs/gt_vae_fast_converged.yaml", "--config",
+                       "configs/turtlebot.yaml", "--out", "x", "--epochs", "3"])
     cfg = load_config(args.config, cli_overrides(args))
     assert cfg.env.grid.size == 50 and cfg.env.scenario.kinematics == "unicycle"
     assert cfg.pretrain.epochs == 3 and cfg.pretrain.patience == 5
