@@ -1,24 +1,36 @@
 """Observation parity between the core env and the deployed driver (an align test).
 
-One world, two paths. The core env (through the Python bindings) plays seed 1025 for a few steps
-under its ORCA robot; every step gives its scan, the humans it detected, the robot pose and
-velocity, the goal, and its own observation stack and robot state. The same world is then played
-to the real pas_driver binary as ROS messages (cpp/ros/tests/world_player.py, under the Python
-that has rospy: TF map -> base_link, odometry, a PoseArray of the detections in the laser frame,
-the LaserScan), with a real roscore on 127.0.0.1 and the tcpq hub. What the driver sends over LCM
-(observation_t: the grid stack, pose, velocity, goal), turned into the policy's state by
-pas.infer's own ``state_vector``, and the grid it publishes on /pas_driver/grid must equal the
-core's value for value: frame order (oldest first), row = y and column = x both increasing
-with the world axes, padding with the first frame at the episode start, state layout and units.
+One world, two paths, for each robot: the holonomic paper robot and the Turtlebot 2i (unicycle,
+configs/turtlebot.yaml's env overrides). The core env (through the Python bindings) plays one test
+seed for a few steps under its ORCA robot; every step gives its scan, the humans it detected, the
+robot pose, heading and velocity, the goal, and its own observation stack and robot state. The
+same world is then played to the real pas_driver binary as ROS messages
+(cpp/ros/tests/world_player.py, under the Python that has rospy: TF map -> base_link with the
+heading as a quaternion, odometry with its twist in base_link, a PoseArray of the detections in
+the laser frame, the LaserScan in the robot's frame), with a real roscore on 127.0.0.1 and the
+tcpq hub. What the driver sends over LCM (observation_t: the grid stack, pose, heading, velocity,
+goal), turned into the policy's state by pas.infer's own ``state_vector``, and the grid it
+publishes on /pas_driver/grid must equal the core's value for value: frame order (oldest first),
+row = y and column = x both increasing with the world axes, padding with the first frame at the
+episode start, state layout (x - g_x, y - g_y, v_x, v_y[, heading, v, omega]) and units.
 
-The comparison is exact. Two choices make it so, and both are sim-to-real facts, not tolerances:
-the humans all have radius 0.35 m, the disk the driver paints per detection (``person_radius``;
-a detector reports no radius, the core paints each human's own), and the robot is holonomic,
-whose sensor frame stays on the world axes (heading 0), so no rotation rounds a pose.
+The driver runs with launch/driver_params.yaml (the Turtlebot's values, as the launch files load
+it) and the robot's kinematics; the holonomic one at 2 m/s. The grids and the holonomic state are
+compared exactly. The humans' radius is the disk the driver paints per detection
+(``person_radius``; a detector reports no radius, the core paints each human's own): 0.35 m in
+the holonomic world, and the Turtlebot's humans are all 0.3 m, the parameter file's value. A
+holonomic heading is 0, so no rotation rounds a pose. A unicycle's heading goes through a
+quaternion (yaw -> (z, w) -> atan2), which rounds: the heading the driver sends may differ from
+the core's by HEADING_TOL (one float64 step at pi), and v_x, v_y (the odometry's v rotated by that
+heading) by VEL_TOL; in the policy's float32 state those four components (heading, v, v_x, v_y)
+may then be one float32 step off, which happens only when the core's value lies that close to a
+float32 rounding boundary. Position, goal and omega pass unrounded and are compared exactly.
 
 Negative controls run the same comparison on the driver's data transposed, flipped, with its
-frames reversed, with unknown instead of first-frame padding and with state components swapped
-or in other units, and require each to be caught.
+frames reversed, with unknown instead of first-frame padding, with state components swapped or in
+other units, and for the unicycle with the heading negated, offset, a turn off (not wrapped), in
+degrees or one step old, v and omega swapped, omega per step or in degrees per second and the
+velocity left in base_link, and require each to be caught.
 """
 
 from __future__ import annotations
@@ -28,10 +40,12 @@ import os
 import shutil
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from ros_build import ros_package_dir
 
 pytestmark = pytest.mark.ros
@@ -50,38 +64,77 @@ from pas.deploy.infer import state_vector  # noqa: E402
 from pas.deploy.lcm_tools import free_port, start_hub, stop_process  # noqa: E402
 from pas.sim.envs import CrowdVectorEnv  # noqa: E402
 
-SEED = 1025  # two humans detected, one of them occluded for three steps in between
 STEPS = 8    # two full turns of the 4-frame ring
-PERSON_RADIUS = 0.35
 OCC = {0: 0, 1: -1, 2: 100}  # grid code -> nav_msgs/OccupancyGrid value
+DRIVER_PARAMS = ROOT / "launch" / "driver_params.yaml"  # the Turtlebot's, as the launch files load
+TURTLEBOT = yaml.safe_load((ROOT / "configs" / "turtlebot.yaml").read_text())
+# The quaternion round trip of a heading, yaw -> (z, w) = (sin, cos)(yaw / 2) -> atan2(2 w z,
+# 1 - 2 z^2), errs by at most one float64 step at |yaw| = pi (its worst error over 2e6 uniform
+# angles). (v_x, v_y) = v (cos, sin) of that heading: the angle error times the Turtlebot's
+# 0.5 m/s, plus four float64 roundings at 0.5 m/s (v from the core's (v_x, v_y), the products
+# of the driver and of the core).
+HEADING_TOL = float(np.spacing(np.pi))                            # 4.4e-16 rad
+VEL_TOL = 0.5 * HEADING_TOL + 4 * float(np.spacing(0.5))          # 6.7e-16 m/s
+IX, IY, IVX, IVY, IHEADING, IV, IOMEGA = range(7)                 # the core's state layout
 
 
-def record_world():
+@dataclass(frozen=True)
+class Variant:
+    """One robot: the core env's episode and the driver as that robot runs it."""
+    kinematics: str        # holonomic or unicycle
+    seed: int              # test episode
+    env: dict              # core env overrides
+    robot_orca: dict       # the ORCA robot's overrides
+    driver: tuple          # private parameters over launch/driver_params.yaml
+    rounded: tuple = ()    # state components through the quaternion (see the module docstring)
+
+
+VARIANTS = {
+    # Two humans detected, one of them occluded for three steps in between.
+    "holonomic": Variant("holonomic", 1025,
+                         {"scenario": {"human_radius_min": 0.35, "human_radius_max": 0.35}}, {},
+                         ("_kinematics:=holonomic", "_max_linear_speed:=2.0",
+                          "_person_radius:=0.35")),
+    # Two humans detected; the robot starts facing its goal (heading 0.90 rad) and turns both
+    # ways (omega from 1 to -0.68 rad/s) while it speeds up to 0.5 m/s. On four of the eight
+    # steps its heading comes back from the quaternion one float64 step (2.2e-16 rad) off.
+    "unicycle": Variant("unicycle", 1052, TURTLEBOT["env"], TURTLEBOT["robot_orca"],
+                        ("_kinematics:=unicycle",), (IVX, IVY, IHEADING, IV)),
+}
+
+
+def record_world(var: Variant):
     """The core's episode: per step its inputs to the driver and its own observation."""
-    env = CrowdVectorEnv(1, {"scenario": {"human_radius_min": PERSON_RADIUS,
-                                          "human_radius_max": PERSON_RADIUS}}, seed_base=SEED)
-    obs, _ = env.reset(seed=SEED)
+    env = CrowdVectorEnv(1, var.env, seed_base=var.seed)
+    assert env.config.scenario.kinematics == var.kinematics
+    obs, _ = env.reset(seed=var.seed)
     steps, stacks, states = [], [], []
     for _ in range(STEPS):
         st = env.env_state(0)
         humans = st["humans"]
-        (x, y), (vx, vy) = st["robot_position"], st["robot_velocity"]
-        steps.append({"x": x, "y": y, "yaw": st["robot_heading"], "vx": vx, "vy": vy,
-                      "v": 0.0, "omega": 0.0,
+        (x, y), (vx, vy), yaw = st["robot_position"], st["robot_velocity"], st["robot_heading"]
+        state = obs["state"][0].copy()
+        # A unicycle's (v_x, v_y) is v along its heading; omega = dtheta / 0.25 s of a float32
+        # action, so the float32 state holds it exactly. Holonomic: no v, omega.
+        unicycle = var.kinematics == "unicycle"
+        steps.append({"x": x, "y": y, "yaw": yaw, "vx": vx, "vy": vy,
+                      "v": float(np.cos(yaw) * vx + np.sin(yaw) * vy) if unicycle else 0.0,
+                      "omega": float(state[IOMEGA]) if unicycle else 0.0,
                       "people": humans[st["detected"].astype(bool), :2].tolist(),
                       "scan": st["scan"].tolist()})
         stacks.append(obs["grid"][0].copy())
-        states.append(obs["state"][0].copy())
-        obs, *_ = env.step(env.orca_actions(True))
+        states.append(state)
+        obs, *_ = env.step(env.orca_actions(True, var.robot_orca))
     c = env.config
     laser = {"angle_min": -np.pi, "angle_increment": 2 * np.pi / c.laser.num_beams,
              "num_beams": c.laser.num_beams, "range_min": c.laser.range_min,
              "range_max": c.laser.range_max}
-    world = {"goal": list(st["goal"]), "laser": laser, "steps": steps}
+    world = {"kinematics": var.kinematics, "goal": list(st["goal"]), "laser": laser,
+             "steps": steps}
     return world, np.stack(stacks), np.stack(states)
 
 
-def play_to_driver(world, tmp: Path):
+def play_to_driver(world, var: Variant, tmp: Path):
     """Runs roscore, the hub and pas_driver, plays the world; returns (observations, grids)."""
     ros_port = free_port()
     env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{ros_port}", ROS_IP="127.0.0.1",
@@ -101,10 +154,12 @@ def play_to_driver(world, tmp: Path):
                              timeout=10).returncode != 0:
             assert time.monotonic() < end, "roscore did not come up"
             time.sleep(0.3)
+        subprocess.run(["rosparam", "load", str(DRIVER_PARAMS), "/pas_driver"], env=env,
+                       check=True, capture_output=True, timeout=20)
+        # The test's detections always come as a PoseArray: no cluster detector behind them.
         procs.append(subprocess.Popen(
             [str(PKG / "pas_driver"), "__name:=pas_driver", f"_lcm_url:={url}",
-             "_kinematics:=holonomic", "_max_linear_speed:=2.0", f"_person_radius:={PERSON_RADIUS}",
-             "_builtin_detector:=false"],
+             "_builtin_detector:=false", *var.driver],
             env=env, stdout=open(tmp / "driver.log", "w"), stderr=subprocess.STDOUT))
         player = subprocess.Popen([ROS_PYTHON, str(PLAYER), str(tmp / "world.json"),
                                    str(tmp / "grids.json")], env=env,
@@ -135,45 +190,71 @@ def stack_mismatch(core: np.ndarray, driver: np.ndarray) -> str:
             f"{driver[f, i, j]}, core {core[f, i, j]}")
 
 
-def state_mismatch(core: np.ndarray, driver: np.ndarray) -> str:
-    if core.dtype != driver.dtype or core.shape != driver.shape or not np.array_equal(core,
-                                                                                     driver):
+def state_mismatch(core: np.ndarray, driver: np.ndarray, rounded=()) -> str:
+    """'' when the float32 states are equal, the components in ``rounded`` within one float32
+    step."""
+    if core.dtype != driver.dtype or core.shape != driver.shape:
+        return f"driver state {driver!r} != core {core!r}"
+    slack = np.zeros_like(core)
+    slack[list(rounded)] = np.spacing(np.abs(core[list(rounded)]))
+    if not np.all(np.abs(driver - core) <= slack):
         return f"driver state {driver!r} != core {core!r}"
     return ""
 
 
-@pytest.fixture(scope="module")
-def played(tmp_path_factory):
-    world, stacks, states = record_world()
-    observations, grids = play_to_driver(world, tmp_path_factory.mktemp("parity"))
-    return world, stacks, states, observations, grids
+def pose_mismatch(st: dict, o, kinematics: str) -> str:
+    """'' when observation_t's float64 pose, heading and velocity are the core's: exactly, but a
+    unicycle's heading and (v_x, v_y) within the quaternion round trip."""
+    unicycle = kinematics == "unicycle"
+    fields = [("x", o.x, st["x"], 0.0), ("y", o.y, st["y"], 0.0),
+              ("theta", o.theta, st["yaw"], HEADING_TOL if unicycle else 0.0),
+              ("vx", o.vx, st["vx"], VEL_TOL if unicycle else 0.0),
+              ("vy", o.vy, st["vy"], VEL_TOL if unicycle else 0.0)]
+    if unicycle:  # a holonomic policy reads neither
+        fields += [("v", o.v, st["v"], 0.0), ("omega", o.omega, st["omega"], 0.0)]
+    return ", ".join(f"{name} {mine!r} != core {core!r}" for name, mine, core, tol in fields
+                     if abs(mine - core) > tol)
+
+
+@pytest.fixture(scope="module", params=list(VARIANTS))
+def played(request, tmp_path_factory):
+    var = VARIANTS[request.param]
+    world, stacks, states = record_world(var)
+    observations, grids = play_to_driver(world, var, tmp_path_factory.mktemp(var.kinematics))
+    return var, world, stacks, states, observations, grids
 
 
 def test_driver_observation_equals_core(played):
-    world, stacks, states, observations, grids = played
+    var, world, stacks, states, observations, grids = played
     assert [o.seq for o in observations] == list(range(1, STEPS + 1))
     assert {o.episode_id for o in observations} == {1}
     assert len(grids) == STEPS
+    kin = {"holonomic": M.KIN_HOLONOMIC, "unicycle": M.KIN_UNICYCLE}[var.kinematics]
     for k, (o, g) in enumerate(zip(observations, grids)):
-        assert (o.num_frames, o.rows, o.cols, o.kinematics) == (4, 100, 100, 0)
+        assert (o.num_frames, o.rows, o.cols, o.kinematics) == (4, 100, 100, kin)
         assert (o.resolution, o.time_step) == (0.1, 0.25)
         driver = np.frombuffer(bytes(o.grid), np.uint8).reshape(4, 100, 100)
         assert stack_mismatch(stacks[k], driver) == "", f"step {k}: " + stack_mismatch(
             stacks[k], driver)
-        assert state_mismatch(states[k], state_vector("holonomic", o)) == "", f"step {k}"
+        st = world["steps"][k]
+        assert (o.goal_x, o.goal_y) == tuple(world["goal"])
+        why = pose_mismatch(st, o, var.kinematics)
+        assert why == "", f"step {k}: {why}"
+        s = state_vector(var.kinematics, o)
+        assert state_mismatch(states[k], s, var.rounded) == "", f"step {k}: " + state_mismatch(
+            states[k], s, var.rounded)
         # RViz's grid: the newest frame, row-major with rows along +y, origin at the cell (0, 0)
         # corner, robot-centred.
         newest = np.vectorize(OCC.get)(stacks[k][-1]).astype(np.int8)
         occ = np.asarray(g["data"], np.int8).reshape(g["height"], g["width"])
         assert (g["width"], g["height"]) == (100, 100) and abs(g["resolution"] - 0.1) < 1e-7
         assert np.array_equal(occ, newest), f"step {k}: /pas_driver/grid differs"
-        st = world["steps"][k]
         assert g["origin"] == [st["x"] - 5.0, st["y"] - 5.0]
 
 
 def test_negative_controls_are_caught(played):
     """Every plausible wiring error changes what the comparison sees."""
-    _, stacks, states, observations, _ = played
+    var, _, stacks, states, observations, _ = played
     driver = [np.frombuffer(bytes(o.grid), np.uint8).reshape(4, 100, 100) for o in observations]
     first = driver[0]
     assert all(np.array_equal(first[f], first[0]) for f in range(4)), "no padding at the start"
@@ -191,13 +272,43 @@ def test_negative_controls_are_caught(played):
     }
     for name, cases in controls.items():
         assert any(stack_mismatch(stacks[k], d) for k, d in cases), f"{name} not caught"
-    moving = [k for k in range(STEPS) if abs(states[k][2]) > 0.01 and abs(states[k][3]) > 0.01]
+    moving = [k for k in range(STEPS)
+              if abs(states[k][IVX]) > 0.01 and abs(states[k][IVY]) > 0.01]
     assert moving, "no step with both velocity components non-zero"
     k = moving[-1]
-    s = state_vector("holonomic", observations[k])
-    for name, bad in {"vx, vy swapped": s[[0, 1, 3, 2]],
-                      "x, y swapped": s[[1, 0, 2, 3]],
-                      "goal minus robot": s * np.float32([-1, -1, 1, 1]),
-                      "centimetres": s * np.float32(100),
-                      "float64": s.astype(np.float64)}.items():
-        assert state_mismatch(states[k], bad), f"{name} not caught"
+    if var.kinematics == "unicycle":
+        heading, omega = states[:, IHEADING], states[:, IOMEGA]
+        assert np.ptp(heading) > 0.2 and abs(heading).min() > 0.5, "the robot did not turn"
+        assert (omega > 0.1).any() and (omega < -0.1).any(), "the robot did not turn both ways"
+        # A step turning at speed (v, omega distinct), its heading changed since the step before.
+        k = max(j for j in moving if j > 0 and abs(omega[j]) > 0.1 and
+                abs(states[j][IV] - omega[j]) > 0.1 and abs(heading[j] - heading[j - 1]) > 0.01)
+    s = state_vector(var.kinematics, observations[k])
+
+    def changed(parts: dict) -> np.ndarray:
+        bad = s.copy()
+        bad[list(parts)] = list(parts.values())
+        return bad
+
+    rest = list(range(IVY + 1, len(s)))  # a unicycle's heading, v, omega
+    controls = {"vx, vy swapped": s[[IX, IY, IVY, IVX, *rest]],
+                "x, y swapped": s[[IY, IX, IVX, IVY, *rest]],
+                "goal minus robot": changed({IX: -s[IX], IY: -s[IY]}),
+                "centimetres": s * np.float32(100),
+                "float64": s.astype(np.float64)}
+    if var.kinematics == "unicycle":
+        th, v, w = s[IHEADING], s[IV], s[IOMEGA]
+        previous = state_vector(var.kinematics, observations[k - 1])[IHEADING]
+        controls.update({
+            "heading negated": changed({IHEADING: -th}),
+            "heading offset by pi / 2": changed({IHEADING: th + np.pi / 2}),
+            "heading a turn off (not wrapped to (-pi, pi])": changed({IHEADING: th + 2 * np.pi}),
+            "heading in degrees": changed({IHEADING: np.degrees(th)}),
+            "heading one step old": changed({IHEADING: previous}),
+            "v, omega swapped": changed({IV: w, IOMEGA: v}),
+            "omega per step (rad per 0.25 s)": changed({IOMEGA: w * 0.25}),
+            "omega in degrees per second": changed({IOMEGA: np.degrees(w)}),
+            "velocity in base_link": changed({IVX: v, IVY: 0.0}),
+        })
+    for name, bad in controls.items():
+        assert state_mismatch(states[k], bad, var.rounded), f"{name} not caught"

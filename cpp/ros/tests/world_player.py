@@ -6,15 +6,18 @@ Run with the Python that has rospy (Debian's /usr/bin/python3), against a runnin
     world_player.py WORLD.json OUT.json
 
 WORLD.json (written by tests/test_obs_parity.py from the core env through the Python bindings):
-``goal`` [x, y] in map; ``laser`` {angle_min, angle_increment, num_beams, range_min,
-range_max} (the core's beam layout); ``steps``: per env step ``x, y, yaw`` (robot pose in map
-[m, rad]), ``vx, vy`` (world-frame velocity [m/s]), ``v, omega`` (unicycle speed [m/s] and yaw
-rate [rad/s]), ``people`` ([[x, y], ...] the humans the core detected, map frame [m]) and
-``scan`` (the core's ranges [m], +inf for no return).
+``kinematics`` (holonomic or unicycle); ``goal`` [x, y] in map; ``laser`` {angle_min,
+angle_increment, num_beams, range_min, range_max} (the core's beam layout, in the robot's own
+frame); ``steps``: per env step ``x, y, yaw`` (robot pose in map [m, rad]), ``vx, vy``
+(world-frame velocity [m/s]), ``v, omega`` (unicycle speed along the heading [m/s] and yaw rate
+[rad/s]), ``people`` ([[x, y], ...] the humans the core detected, map frame [m]) and ``scan``
+(the core's ranges [m], +inf for no return).
 
-Per step, as the fake robot publishes them (one stamp for all): TF map -> base_link (base_link
--> laser is a static identity), odometry (twist in base_link, REP-105), detections as a PoseArray
-in the laser frame (DR-SPAAM's convention), then the scan. The player then waits for the
+Per step, as the fake robot publishes them (one stamp for all): TF map -> base_link (yaw as a
+quaternion about z; base_link -> laser is a static identity), odometry (twist in base_link,
+REP-105: a unicycle's as the Kobuki reports it, linear.x = v, linear.y = 0, angular.z = omega; a
+holonomic base's world velocity rotated into base_link), detections as a PoseArray in the laser
+frame (DR-SPAAM's convention), then the scan. The player then waits for the
 driver's grid on /pas_driver/grid with that stamp, keeps it, and lets at least one time step
 pass (the driver samples observations every 0.25 s on the scan clock) before the next step.
 OUT.json: the grids (``data`` row-major int8, ``width``, ``height``, ``resolution``,
@@ -93,9 +96,11 @@ def main():
         od.header.stamp, od.header.frame_id, od.child_frame_id = stamp, "map", "base_link"
         od.pose.pose.position.x, od.pose.pose.position.y = x, y
         yaw_quat(od.pose.pose.orientation, yaw)
-        od.twist.twist.linear.x = c * st["vx"] + s * st["vy"]
-        od.twist.twist.linear.y = -s * st["vx"] + c * st["vy"]
-        od.twist.twist.angular.z = st["omega"]
+        if world["kinematics"] == "unicycle":
+            od.twist.twist.linear.x, od.twist.twist.angular.z = st["v"], st["omega"]
+        else:
+            od.twist.twist.linear.x = c * st["vx"] + s * st["vy"]
+            od.twist.twist.linear.y = -s * st["vx"] + c * st["vy"]
         odom_pub.publish(od)
         pa = PoseArray()
         pa.header.stamp, pa.header.frame_id = stamp, "laser"
