@@ -6,8 +6,8 @@ Start-up, in this order, refusing cleanly (exit status 2, one line on stderr) at
 the sha256 beside the file must match; the metadata (read from the archive without running it)
 must be complete and agree with what the driver expects (``--kinematics``, ``--time-step``,
 ``--grid-frames``, ``--grid-size``, ``--grid-resolution``, each optional, named like the driver's
-parameters; the launch files pass the driver's kinematics); ``torch.jit.load``; a probe forward pass with the metadata's shapes must return a
-finite (1, 2) action and a hidden state of the declared size; then ~20 warm-up calls (TorchScript's
+parameters; the launch files pass the driver's kinematics); ``torch.jit.load``; a probe forward
+pass with the metadata's shapes must return a finite (1, 2) action and a hidden state of the declared size; then ~20 warm-up calls (TorchScript's
 first calls are slow) while the heartbeat says "warming up"; then "ready".
 
 Running: every received message goes through the guarded decoder (``pas.lcm_msgs``); hostile or
@@ -18,8 +18,9 @@ geometries (the driver checks the same at its start-up when given the model file
 observation is answered: observations that arrived while the policy was busy are counted as
 skipped, never queued; one that is older than the newest already pending or answered (same
 episode, seq and utime both not newer: reordered or duplicated on the wire) is counted as late
-and dropped. The recurrent state is kept between observations and reset when the episode id
-changes or the driver restarted (seq went backwards while utime did not). The answer is published at once and then repeated with a new seq at
+and dropped (``is_late``). The recurrent state is kept between observations and reset when the
+episode id changes or the driver restarted (seq went backwards while utime did not;
+``starts_over``). The answer is published at once and then repeated with a new seq at
 ``--keepalive-rate`` while its observation is younger than ``--hold`` seconds, so that the driver's
 watchdog sees a live stream and stops the robot within 250 ms of this process dying.
 
@@ -47,7 +48,8 @@ import numpy as np
 from pas.deploy import lcm_msgs as M
 from pas.deploy.export import ModelFileError, verify_model_file
 
-__all__ = ["PolicyRunner", "action_to_command", "check_expected", "state_vector", "InferenceNode", "main"]
+__all__ = ["PolicyRunner", "action_to_command", "check_expected", "is_late", "starts_over",
+           "state_vector", "InferenceNode", "main"]
 
 STATE_STARTING, STATE_WARMING, STATE_READY, STATE_ERROR = 0, 1, 2, 3
 MISMATCH_LOG_PERIOD = 5.0  # [s] between log lines about observations that do not fit the model
@@ -91,6 +93,20 @@ def state_vector(kinematics: str, obs) -> np.ndarray:
     if kinematics == "unicycle":
         s += [obs.theta, obs.v, obs.omega]
     return np.asarray(s, np.float32)
+
+
+def is_late(obs, newest) -> bool:
+    """`obs` is `newest` or older in the same episode (neither seq nor utime is newer): reordered
+    or duplicated on the wire, never to be answered. `newest` None: nothing to be late for."""
+    return newest is not None and obs.episode_id == newest.episode_id and \
+        obs.seq <= newest.seq and obs.utime <= newest.utime
+
+
+def starts_over(obs, last) -> bool:
+    """The recurrent state restarts before `obs`: the first observation (`last` None), a new
+    episode, or a driver restart (seq or utime went backwards from the last one answered)."""
+    return last is None or obs.episode_id != last.episode_id or obs.seq <= last.seq or \
+        obs.utime < last.utime
 
 
 def check_expected(meta: dict, expected: dict, where: str = "model") -> None:
@@ -239,9 +255,6 @@ class InferenceNode:
         self.pending = None           # (observation, receive time) newest valid, unanswered
         self.last_answered = None     # the observation of the last answer
         self.answer = None            # (velocity_cmd_t, receive time of its observation)
-        self.episode_id = None
-        self.last_seq = 0
-        self.last_utime = 0
         self.running = True
         self._next_hb = 0.0
         self._last_pub = -math.inf
@@ -265,9 +278,7 @@ class InferenceNode:
             self.rejects.add(reason)
             self._log_mismatch(obs)
             return
-        newest = self.pending[0] if self.pending is not None else self.last_answered
-        if newest is not None and obs.episode_id == newest.episode_id and \
-                obs.seq <= newest.seq and obs.utime <= newest.utime:
+        if is_late(obs, self.pending[0] if self.pending is not None else self.last_answered):
             self.late += 1  # reordered or duplicated on the wire: never answered, no reset
             return
         if self.pending is not None:
@@ -321,11 +332,8 @@ class InferenceNode:
     def answer_pending(self) -> None:
         obs, t_recv = self.pending
         self.pending = None
-        if obs.episode_id != self.episode_id or obs.seq <= self.last_seq or \
-                obs.utime < self.last_utime:
+        if starts_over(obs, self.last_answered):
             self.runner.reset()
-            self.episode_id = obs.episode_id
-        self.last_seq, self.last_utime = obs.seq, obs.utime
         self.last_answered = obs
         action = self.runner.step(obs)
         vx, vy, v, omega = action_to_command(self.runner.kinematics, action, obs,

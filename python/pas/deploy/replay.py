@@ -46,7 +46,7 @@ import numpy as np
 from pas.config import ConfigError, read_yaml
 from pas.deploy import lcm_msgs as M
 from pas.deploy.export import ModelFileError
-from pas.deploy.infer import PolicyRunner, action_to_command
+from pas.deploy.infer import PolicyRunner, action_to_command, starts_over
 from pas.util import PasError, atomic_replace, atomic_write_bytes
 
 __all__ = ["ReplayStep", "find_replay_binary", "driver_arguments", "rebuild_observations",
@@ -154,17 +154,16 @@ def read_observation_log(path: Path) -> list[ReplayStep]:
 def run_policy(runner: PolicyRunner, steps: list[ReplayStep]) -> None:
     """Sets each step's command, carrying the recurrent state as pas.infer does: reset when the
     episode id changes, or seq or utime goes backwards (a driver restart)."""
-    episode, last_seq, last_utime = None, 0, 0
+    last = None
     for st in steps:
         o = st.obs
         why = runner.matches(o)
         if why:
             raise PasError(f"observation {o.seq}: {why}: the driver sent {runner.describe(o)}, "
                            f"the model takes {runner.geometry()}")
-        if o.episode_id != episode or o.seq <= last_seq or o.utime < last_utime:
+        if starts_over(o, last):
             runner.reset()
-            episode = o.episode_id
-        last_seq, last_utime = o.seq, o.utime
+        last = o
         action = runner.step(o)
         st.command = action_to_command(runner.kinematics, action, o, runner.limits)
 
