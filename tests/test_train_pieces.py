@@ -195,3 +195,21 @@ def test_an_update_on_short_sequences_matches_acting_at_ratio_one(parts):
     stats = PPOUpdate(model, optimizer, groups, cfg2.ppo, torch.Generator().manual_seed(0),
                       NonFiniteGuard()).run(storage)
     assert stats["grad_steps"] == cfg2.ppo.update_epochs * 3
+
+
+def test_host_arrays_reach_the_device_unchanged():
+    from pas.learn.ppo.storage import to_device
+    cpu = torch.device("cpu")
+    codes = np.random.default_rng(0).integers(0, 3, (4, 2, 5, 5), dtype=np.uint8)
+    t = to_device(codes[:, -1:], cpu)  # a strided view of the env's buffer, as acted on
+    assert t.dtype == torch.uint8 and np.array_equal(t.numpy(), codes[:, -1:])
+    done = np.array([True, False, True])
+    assert to_device(done, cpu, torch.float32).tolist() == [1.0, 0.0, 1.0]
+    state = np.arange(6, dtype=np.float32).reshape(3, 2)
+    assert to_device(state, cpu).data_ptr() == state.ctypes.data  # no copy on the CPU
+    if torch.cuda.is_available():
+        cuda, expected = torch.device("cuda"), codes[:, -1:].copy()
+        on_gpu = to_device(codes[:, -1:], cuda)
+        codes[:] = 0  # the pinned staging copy was taken before the array changed
+        assert on_gpu.device.type == "cuda"
+        assert np.array_equal(on_gpu.cpu().numpy(), expected)

@@ -26,7 +26,7 @@ from pas.config import Config, ConfigError, load_config
 from pas.eval.episodes import run_episodes, success_summary
 from pas.learn.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
 from pas.learn.models.vae import GRID_SIZE
-from pas.learn.ppo.storage import grid_to_float
+from pas.learn.ppo.storage import grid_to_float, to_device
 
 __all__ = ["Agent", "AgentPolicy", "validation_scores", "largest_divisor", "build_agent",
            "load_agent", "resolve_device", "load_gt_vae_weights", "resolve_path",
@@ -85,10 +85,10 @@ class Agent:
 
     def _grid(self, obs: dict) -> torch.Tensor:
         g = np.asarray(obs[self.input_key])[:, -self.in_channels:]
-        return grid_to_float(torch.as_tensor(np.ascontiguousarray(g), device=self.device))
+        return grid_to_float(to_device(np.ascontiguousarray(g), self.device))
 
     def _state(self, obs: dict) -> torch.Tensor:
-        return torch.as_tensor(np.asarray(obs["state"], np.float32), device=self.device)
+        return to_device(np.asarray(obs["state"], np.float32), self.device)
 
     def initial_state(self, num_envs: int) -> torch.Tensor:
         """Zero GRU state (num_envs, rnn_hidden)."""
@@ -103,7 +103,7 @@ class Agent:
         deterministic: latent mean and action mean (evaluation); false samples both.
         """
         self.model.eval()
-        start = torch.as_tensor(np.asarray(episode_start, np.float32), device=self.device)
+        start = to_device(np.asarray(episode_start, np.float32), self.device)
         out = self.model.step(self._grid(obs), self._state(obs), hidden.to(self.device), start,
                               deterministic=deterministic)
         return out["action"].cpu().numpy().astype(np.float32), out["hidden"]

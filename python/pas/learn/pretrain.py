@@ -182,7 +182,8 @@ def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generato
     optimizer = torch.optim.Adam(model.parameters(), lr=pc.learning_rate,
                                  weight_decay=pc.weight_decay, fused=True)
     writer = SummaryWriter(str(out / "tb"))
-    train = data["train"]
+    # the uint8 frames go to the device once (60k 50 x 50 frames: 150 MB), not batch by batch
+    train = data["train"].to(device)
     steps_per_epoch = len(train) // pc.batch_size  # drop_last, as upstream
     if steps_per_epoch == 0:
         raise PasError(f"{len(train)} training frames < batch {pc.batch_size}")
@@ -193,7 +194,7 @@ def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generato
     for epoch in bar:
         t_epoch = time.perf_counter()
         model.train()
-        perm = torch.randperm(len(train), generator=gen)
+        perm = torch.randperm(len(train), generator=gen).to(device)
         run = {"loss": 0.0, "rec": 0.0, "kl": 0.0}
         for b in range(steps_per_epoch):
             x = train[perm[b * pc.batch_size:(b + 1) * pc.batch_size]].to(device).float() * 0.5

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from pas.config import Config
-from pas.learn.ppo.storage import RolloutStorage, grid_to_float
+from pas.learn.ppo.storage import RolloutStorage, grid_to_float, to_device
 from pas.learn.models import input_channels
 from pas.sim.envs import CrowdVectorEnv
 
@@ -64,7 +64,7 @@ class RolloutCollector:
     def grids(self, obs: dict | None = None) -> torch.Tensor:
         """The encoder input of `obs` (default: the current observation) as uint8 codes."""
         obs = self.obs if obs is None else obs
-        return torch.as_tensor(obs[self.input_key][:, -self.in_channels:], device=self.device)
+        return to_device(obs[self.input_key][:, -self.in_channels:], self.device)
 
     @torch.no_grad()
     def collect(self, model, storage: RolloutStorage) -> dict:
@@ -82,8 +82,7 @@ class RolloutCollector:
                 self._record(model, storage, step, obs, reward, term, trunc, info, actions)
         with self._phase("inference"):
             storage.last_value.copy_(model.value(
-                grid_to_float(self.grids()), torch.as_tensor(self.obs["state"],
-                                                             device=self.device),
+                grid_to_float(self.grids()), to_device(self.obs["state"], self.device),
                 self.hidden, self.episode_start, noise=self._zero_noise(model, self.num_envs)))
         return {"reward_sum": reward_sum}
 
@@ -96,10 +95,10 @@ class RolloutCollector:
     def _act(self, model, storage: RolloutStorage, step: int) -> np.ndarray:
         grid_codes = self.grids()
         storage.grid[step].copy_(grid_codes)
-        state = torch.as_tensor(self.obs["state"], device=self.device)
+        state = to_device(self.obs["state"], self.device)
         storage.state[step].copy_(state)
         if self.gaussian:
-            storage.gt[step].copy_(torch.as_tensor(self.obs["gt"][:, -1:], device=self.device))
+            storage.gt[step].copy_(to_device(self.obs["gt"][:, -1:], self.device))
             if self.targets_while_acting:
                 storage.gt_latent[step].copy_(model.gt_latent(grid_to_float(storage.gt[step])))
         storage.hidden[step].copy_(self.hidden)
@@ -119,24 +118,23 @@ class RolloutCollector:
         """The step's outcome into the storage and the episode bookkeeping."""
         self.obs = obs
         done = term | trunc
-        storage.rewards[step].copy_(torch.as_tensor(reward, dtype=torch.float32,
-                                                 device=self.device))
-        storage.dones[step].copy_(torch.as_tensor(done, device=self.device))
-        storage.truncated[step].copy_(torch.as_tensor(trunc, device=self.device))
+        storage.rewards[step].copy_(to_device(reward, self.device, torch.float32))
+        storage.dones[step].copy_(to_device(done, self.device))
+        storage.truncated[step].copy_(to_device(trunc, self.device))
         if trunc.any():
             # A timeout is not terminal: bootstrap from V(final observation), evaluated with the
             # hidden state that observation would have met (latent mean).
             idx = np.flatnonzero(trunc)
             final = info["final_obs"]
-            fg = grid_to_float(torch.as_tensor(final[self.input_key][idx, -self.in_channels:],
-                                               device=self.device))
-            fs = torch.as_tensor(final["state"][idx], device=self.device)
+            fg = grid_to_float(to_device(final[self.input_key][idx, -self.in_channels:],
+                                          self.device))
+            fs = to_device(final["state"][idx], self.device)
             value = model.value(fg, fs, self.hidden[idx],
                                 torch.zeros(len(idx), device=self.device),
                                 noise=self._zero_noise(model, len(idx)))
             storage.final_values[step].zero_()
             storage.final_values[step, torch.as_tensor(idx, device=self.device)] = value
-        self.episode_start = torch.as_tensor(done, dtype=torch.float32, device=self.device)
+        self.episode_start = to_device(done, self.device, torch.float32)
         envs = np.arange(self.num_envs)
         self.episode_actions[self.episode_len, envs] = actions
         self.episode_len += 1

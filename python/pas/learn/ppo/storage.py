@@ -15,7 +15,22 @@ from typing import Iterator, Optional
 
 import torch
 
-__all__ = ["RolloutStorage", "grid_to_float"]
+__all__ = ["RolloutStorage", "grid_to_float", "to_device"]
+
+
+def to_device(array, device: torch.device, dtype: Optional[torch.dtype] = None) -> torch.Tensor:
+    """A host array (the env's numpy buffers) as a tensor on `device`.
+
+    On the CPU this is ``torch.as_tensor``: no copy where the dtype already matches. On CUDA the
+    array is first copied into page-locked (pinned) host memory from torch's caching host
+    allocator and then sent with ``non_blocking=True``: the copy is a DMA transfer queued on the
+    current stream, and the allocator keeps the pinned block until that copy has completed, so
+    the host buffer is never reused while it is in flight.
+    """
+    t = torch.as_tensor(array, dtype=dtype)
+    if device.type != "cuda":
+        return t.to(device)
+    return t.pin_memory().to(device, non_blocking=True)
 
 
 def grid_to_float(x: torch.Tensor) -> torch.Tensor:
