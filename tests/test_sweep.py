@@ -76,6 +76,8 @@ def test_tiny_sweep_retry_skip_and_report(tmp_path, run_sweep):
             assert sw["total_steps"] == 256 and sw["train_steps"] == 256
             assert (out / key / "train" / "latest.pt").is_file()
             assert sw["checkpoint"] in ("train/best.pt", "train/latest.pt")
+            sel = json.loads((out / key / "train" / "selection.json").read_text())
+            assert sw["select_episodes"] == 4 and sel["episodes"] == 4, sel
         else:
             assert sw["total_steps"] == 0 and not (out / key / "train").exists()
 
@@ -280,3 +282,57 @@ def test_runs_are_submitted_seed_major():
     specs = [{"row": r, "seed": s} for r in ("a", "b", "c") for s in (3, 1)]
     order = [(x["row"], x["seed"]) for x in submission_order(specs)]
     assert order == [("a", 3), ("b", 3), ("c", 3), ("a", 1), ("b", 1), ("c", 1)]
+
+
+def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
+    """configs/sweeps/table.yaml: ten rows; every learned row is quick_fast's schedule at 3e6
+    steps with its method's identity; the CrowdNav rows differ only in the robot's ORCA; the
+    hash follows the GT-VAE's contents, not its path, and includes the selection."""
+    import shutil
+    from dataclasses import asdict
+    import torch
+    from pas.config import load_config
+    from pas.experiments.sweep import load_sweep, plan_runs
+    from pas.learn.models import GTVAE
+    from pas.learn.pretrain import save_gt_vae
+    monkeypatch.chdir(REPO)
+    fast = load_config([REPO / "configs" / "quick_fast.yaml"])
+    torch.manual_seed(0)
+    ck = tmp_path / "a" / "gt_vae.pt"
+    ck.parent.mkdir()
+    save_gt_vae(GTVAE(fast.model.channels, fast.model.latent_dim, grid_size=50), ck)
+    (tmp_path / "b").mkdir()
+    shutil.copy(ck, tmp_path / "b" / "gt_vae.pt")
+    plans = [plan_runs(load_sweep(REPO / "configs" / "sweeps" / "table.yaml",
+                                  [f"gt_vae.checkpoint={d / 'gt_vae.pt'}"]), tmp_path / "o")[1]
+             for d in (tmp_path / "a", tmp_path / "b")]
+    specs = plans[0]
+    assert [s["config_hash"] for s in specs] == [s["config_hash"] for s in plans[1]]
+    rows = {s["row"]: s for s in specs}
+    assert len(rows) == 10 and len(specs) == 4 + 6 * 3
+    for name in ("gt-orca", "obs-orca"):
+        plain, crowdnav = rows[name]["config"], rows[f"{name}-crowdnav"]["config"]
+        assert (plain["robot_orca"]["safety_space"], plain["robot_orca"]["pref_speed"]) == (
+            0.15, 2.0)
+        assert (crowdnav["robot_orca"]["safety_space"], crowdnav["robot_orca"]["pref_speed"],
+                crowdnav["robot_orca"]["max_neighbors"]) == (0.0, 1.0, 10)
+        assert {k: v for k, v in crowdnav.items() if k != "robot_orca"} == {
+            k: v for k, v in plain.items() if k != "robot_orca"}
+    learned = [s for s in specs if s["learned"]]
+    assert {s["method"] for s in learned} == {"obs-fe", "gt-fe", "seq-obs-fe", "seq-gt-fe",
+                                              "pas-vae", "seq-gt-vae"}
+    for s in learned:
+        ppo, want = dict(s["config"]["ppo"]), asdict(fast.ppo)
+        ppo.pop("gt_vae"), want.pop("gt_vae")
+        assert ppo == {**want, "total_steps": 3_000_000}, s["key"]
+        assert s["config"]["model"]["channels"] == [8, 16, 32, 16], s["key"]
+        assert s["config"]["train"]["async_collect"] is True
+        assert s["select_episodes"] == 400
+    for s in specs:
+        assert (s["config"]["env"]["grid"]["size"], s["config"]["env"]["grid"]["resolution"]) \
+            == (50, 0.2), s["key"]
+    no_select = plan_runs(load_sweep(REPO / "configs" / "sweeps" / "table.yaml",
+                                     [f"gt_vae.checkpoint={ck}", "budget.select_episodes=0"]),
+                          tmp_path / "o")[1]
+    assert {a["config_hash"] == b["config_hash"] for a, b in zip(specs, no_select)
+            if a["learned"]} == {False}

@@ -6,6 +6,7 @@ seeds: [0, 1]
 budget:
   total_steps: 256          # 4 updates of 4 envs x 16 steps
   eval_episodes: 10
+  select_episodes: 4        # pas.select replays the run's checkpoints on 4 episodes first
 eval:
   num_envs: 10
   is_stride: 4              # IS on every 4th step (cheaper; 0 = none)

@@ -9,8 +9,10 @@ The sweep file (strict YAML, see ``configs/sweeps/paper.yaml`` and docs/sweeps.m
 (methods, each with its config file(s) and overrides), the seeds, the budget (training steps, test
 episodes), the shared GT-VAE (pre-trained once per sweep, or a given checkpoint) and the resources
 of one run. Every (row, seed) is one Ray task (``num_cpus`` / ``num_gpus`` from the file) that
-trains with ``python -m pas.train`` (learned rows), evaluates on the test seeds with
-``python -m pas.evaluate`` and writes ``OUT/<row>/seed_<k>/``:
+trains with ``python -m pas.train`` (learned rows), with ``budget.select_episodes`` > 0 picks
+the run's checkpoint with ``python -m pas.select`` on that many episodes (part of the result's
+config hash), evaluates on the test seeds with ``python -m pas.evaluate`` and writes
+``OUT/<row>/seed_<k>/``:
 
 ``result.json``
     the evaluation JSON plus a ``sweep`` section (budget, steps trained, attempts, wall time,
@@ -38,6 +40,7 @@ from __future__ import annotations
 import argparse
 import copy
 import datetime as _dt
+import hashlib
 import json
 import math
 import os
@@ -155,7 +158,7 @@ def _section(schema):
 
 
 RESOURCES = {"num_cpus": _num(lo_open=True), "num_gpus": _num()}
-BUDGET = {"total_steps": _int(1), "eval_episodes": _int(1)}
+BUDGET = {"total_steps": _int(1), "eval_episodes": _int(1), "select_episodes": _int(0)}
 EVAL = {"num_envs": _int(1), "seed_base": _int(0), "is_stride": _int(0)}
 GT_VAE = {"config": _str_list, "overrides": _mapping, "checkpoint": _str,
           "resources": _section(RESOURCES)}
@@ -308,7 +311,7 @@ def plan_runs(sweep: dict, out: Path, rows: list[str] | None = None,
                       "resources": _resources(sweep, gv), "pythonpath": str(PYTHON_DIR)}
 
     budget, ev = sweep["budget"], sweep["eval"]
-    specs, shapes = [], {}
+    specs, shapes, digests = [], {}, {}
     for name in names:
         row = sweep["methods"][name]
         method = row["method"]
@@ -354,11 +357,22 @@ def plan_runs(sweep: dict, out: Path, rows: list[str] | None = None,
                         f"{list(shapes[ck][0])} / {shapes[ck][1]} ({ck})")
             res = _resources(sweep, row)
             key = f"{name}/seed_{seed}"
+            select = budget.get("select_episodes", 0) if learned else 0
+            if vae and gt_vae_job is None:
+                # an existing GT-VAE counts by its contents, not its path: the same sweep from
+                # another clone (or a copy of the file) keeps its finished results
+                digest = digests.setdefault(ck, _file_digest(ck))
+                chash = config_hash(merge_overrides(cfg, {"ppo": {"gt_vae": digest}}, ""))
+            else:
+                chash = config_hash(cfg)
+            if select:  # the selection is part of what made the result
+                chash = hashlib.sha256(f"{chash} select {select}".encode()).hexdigest()
             specs.append({
                 "row": name, "method": method, "seed": seed, "key": key, "learned": learned,
                 "needs_gt_vae": vae and gt_vae_job is not None,
                 "dir": str(out / name / f"seed_{seed}"), "config": config_to_dict(cfg),
-                "config_hash": config_hash(cfg), "total_steps": cfg.ppo.total_steps,
+                "config_hash": chash, "total_steps": cfg.ppo.total_steps,
+                "select_episodes": select,
                 "eval_episodes": cfg.eval.episodes, "is_stride": ev.get("is_stride", 1),
                 "resources": res, "fail_once": key in injected, "pythonpath": str(PYTHON_DIR),
                 "sweep": sweep["name"],
@@ -366,6 +380,10 @@ def plan_runs(sweep: dict, out: Path, rows: list[str] | None = None,
     if gt_vae_job is not None and not any(s["needs_gt_vae"] for s in specs):
         gt_vae_job = None
     return gt_vae_job, specs
+
+
+def _file_digest(path: Path) -> str:
+    return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _read_json(path: Path) -> dict | None:
@@ -535,6 +553,10 @@ def run_one(spec: dict, gt_vae: dict | None = None) -> dict:
             _call(cmd, logs / f"attempt_{attempt}.train.log", env,
                   kill_when=train_dir / "latest.pt" if inject else None)
             t_train = time.perf_counter() - t0
+            if spec.get("select_episodes"):  # installs the winner as train/best.pt
+                _call([py, "-m", "pas.select", "--run", str(train_dir), "--episodes",
+                       str(spec["select_episodes"]), "--threads", str(threads)],
+                      logs / f"attempt_{attempt}.select.log", env)
             ev = ["--checkpoint", str(train_dir)]
         else:
             t_train = 0.0
@@ -563,6 +585,7 @@ def run_one(spec: dict, gt_vae: dict | None = None) -> dict:
             "resumed": any(a.get("resume") for a in history if a.get("event") == "start"),
             "wall_time_s": time.perf_counter() - t0,
             "last_attempt_train_s": t_train,
+            "select_episodes": spec.get("select_episodes", 0),
             "checkpoint": f"train/{ckpt}" if ckpt else None,
             "config_file": cfg_file.name, "config_hash": spec["config_hash"],
             "resources": spec["resources"], "host": socket.gethostname(), "finished": _now(),

@@ -1,0 +1,75 @@
+# The paper's table at one budget this 2-core machine can run (docs/results/paper_table.md):
+# every learned row is its method's file (inputs, frame stacks) followed by
+# configs/quick_fast.yaml (the cheaper 50 x 50 frame of 0.2 m cells, the 8-16-32-16 networks,
+# the fast loop with its actor thread, the learning-rate schedule), then the method's identity
+# put back where quick_fast.yaml (written for pas-vae) sets it. The VAE rows share the converged
+# GT-VAE of docs/results/paper_table/gt_vae/ (configs/gt_vae_fast_converged.yaml).
+#   python -m pas.sweep --config configs/sweeps/table.yaml --out docs/results/paper_table/sweep \
+#       --num-cpus 2 [--rows pas-vae]
+#   python -m pas.paper_table docs/results/paper_table/sweep --out docs/results/paper_table.md
+# 3e6 env steps per learned run: the least the table asks for. One run takes about 35 minutes
+# here with both cores (training at ~2000 frames/s, validations, selection, the test), so the
+# 18 learned runs are about 10 hours; the sweep skips every finished run, so it can be run in
+# pieces (--rows) and picks up where it stopped.
+name: table
+seeds: [0, 1, 2]
+budget:
+  total_steps: 3000000      # 2930 updates of 1024 frames; the learning rate decays over them
+  eval_episodes: 500
+  select_episodes: 400      # pas.select on seeds 100..499 picks each run's checkpoint, as for
+                            # the quick_fast results (docs/results/quick_fast/)
+eval:
+  num_envs: 50
+  is_stride: 5              # image similarity on every 5th step
+resources:                  # one run at a time: its learner and its actor thread take both cores
+  num_cpus: 2
+  num_gpus: 0
+max_retries: 1
+gt_vae:
+  checkpoint: docs/results/paper_table/gt_vae/gt_vae.pt
+overrides:
+  env:
+    grid: {size: 50, resolution: 0.2}   # every row, the ORCA rows' O_t image similarity too
+  train:
+    val_interval: 45        # 66 validations in 3e6 steps, as quick_fast's 66 in 1e6
+    checkpoint_interval: 15
+methods:
+  # Model-based rows with today's robot ORCA (the humans' settings, preferred speed 2 m/s).
+  gt-orca:
+    config: [configs/paper.yaml]
+    seeds: [0]              # deterministic on the test seeds: one run is the row
+  obs-orca:
+    config: [configs/paper.yaml]
+    seeds: [0]
+  # The same with CrowdNav's robot ORCA defaults (safety space 0, preferred speed 1 m/s,
+  # 10 neighbours, time horizons 5 s), what most papers of this family compare against.
+  gt-orca-crowdnav:
+    method: gt-orca
+    config: [configs/paper.yaml, configs/robot_orca_crowdnav.yaml]
+    seeds: [0]
+  obs-orca-crowdnav:
+    method: obs-orca
+    config: [configs/paper.yaml, configs/robot_orca_crowdnav.yaml]
+    seeds: [0]
+  obs-fe:
+    config: [configs/obs_fe.yaml, configs/quick_fast.yaml]
+    overrides:
+      model: {encoder: cnn, grid_input: obs, sequence: false}
+  gt-fe:
+    config: [configs/gt_fe.yaml, configs/quick_fast.yaml]
+    overrides:
+      model: {encoder: cnn, grid_input: gt, sequence: false}
+  seq-obs-fe:
+    config: [configs/seq_obs_fe.yaml, configs/quick_fast.yaml]
+    overrides:
+      model: {encoder: cnn, grid_input: obs, sequence: true}
+  seq-gt-fe:
+    config: [configs/seq_gt_fe.yaml, configs/quick_fast.yaml]
+    overrides:
+      model: {encoder: cnn, grid_input: gt, sequence: true}
+  pas-vae:
+    config: [configs/quick_fast.yaml]
+  seq-gt-vae:
+    config: [configs/seq_gt_vae.yaml, configs/quick_fast.yaml]
+    overrides:
+      model: {encoder: vae, grid_input: gt, sequence: true}
