@@ -179,6 +179,10 @@ def test_agent_policy_with_decoder_reports_estimate_is():
     assert res["is_est_occluded_upstream"] == 0.0  # no uncertain cell in the estimate
     assert res["is_est_occluded"] > 0  # but O_t has an unobserved region
     assert res["is_est_steps"] == res["is_obs_steps"]
+    # A perfect map finds every hidden human and marks nothing free as occupied.
+    assert res["occluded_humans_per_frame"] > 0  # the 3 m field of view hides most of them
+    assert res["occluded_recall"] == 1.0 and res["est_false_occupied_m2"] == 0.0
+    assert res["occluded_frames"] == res["is_est_steps"]
     assert agent.starts[0].all()  # the first observation starts every episode
     assert sum(s.sum() for s in agent.starts[1:]) > 0  # and autoreset starts new ones
 

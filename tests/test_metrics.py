@@ -246,3 +246,40 @@ def test_is_accumulator_is_step_weighted_and_clustered():
     assert s["is_occupied"] == pytest.approx(2.0)  # (1 + 3 + 2) / 3
     assert s["is_occupied_se"] == pytest.approx(ratio_se(np.array([4.0, 2.0]),
                                                          np.array([2.0, 1.0]))[1])
+
+
+def test_occluded_person_recall_by_hand():
+    from pas.eval.metrics import RecallAccumulator, occluded_person_recall
+    # codes: 0 free, 1 unknown, 2 occupied. Frame 0: three humans in G_t; O_t shows the first,
+    # the second and third are hidden; the estimate marks one cell of the second and a false
+    # cell. Frame 1: one hidden human the estimate misses.
+    gt = np.zeros((2, 6, 6), np.uint8)
+    gt[0, 0:2, 0:2] = 2
+    gt[0, 4:6, 0:2] = 2
+    gt[0, 0:2, 4:6] = 2
+    gt[1, 3, 3] = 2
+    obs = np.ones_like(gt)
+    obs[0, 0, 0] = 2
+    est = np.zeros(gt.shape, np.float32)
+    est[0, 5, 1] = 0.9          # a cell of the second human
+    est[0, 3, 3] = 0.7          # free in G_t: a false occupied cell
+    est[0, 0, 5] = 0.5          # uncertain, not occupied: the third human is not found
+    out = occluded_person_recall(est, gt, obs)
+    assert out["humans"].tolist() == [3, 1]
+    assert out["occluded"].tolist() == [2, 1]
+    assert out["found"].tolist() == [1, 0]
+    assert out["false_occupied"].tolist() == [1, 0]
+    # diagonal neighbours are two humans (4-connected), and nothing connects across frames
+    diag = np.zeros((2, 3, 3), np.uint8)
+    diag[:, 0, 0] = diag[:, 1, 1] = 2
+    assert occluded_person_recall(diag, diag, diag)["humans"].tolist() == [2, 2]
+
+    acc = RecallAccumulator(2, cell_area=0.04)
+    acc.add(np.array([0, 1]), out)
+    acc.finish(0)
+    acc.finish(1)
+    s = acc.summary()
+    assert s["occluded_recall"] == pytest.approx(1 / 3)
+    assert s["occluded_humans_per_frame"] == pytest.approx(1.5)
+    assert s["est_false_occupied_m2"] == pytest.approx(0.02)
+    assert s["occluded_frames"] == 2 and np.isfinite(s["occluded_recall_se"])

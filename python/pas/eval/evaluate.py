@@ -19,8 +19,11 @@ episode whatever the batch size, so results do not depend on ``--num-envs``.
 
 Output: the JSON of SPEC section 5 (rates in [0, 1], times in s, lengths in m, each with ``*_se``),
 swept collisions, the image similarity ``is_obs_*`` of the raw observation grid (and ``is_est_*``
-of the decoded estimate for VAE checkpoints) on every step, the wall time, the command and the
-config hash; the resolved config goes beside it (``<out stem>.config.yaml``). ``--episodes-csv``
+of the decoded estimate for VAE checkpoints) on every step, for the estimate also the
+occluded-person recall (``occluded_recall``: of the humans of G_t that O_t does not show, the
+share the estimate marks occupied; ``occluded_humans_per_frame``; ``est_false_occupied_m2``, the
+estimate's occupied area that is free in G_t, per frame; ``pas.eval.metrics``), the wall time,
+the command and the config hash; the resolved config goes beside it (``<out stem>.config.yaml``). ``--episodes-csv``
 adds one row per episode (``EPISODE_COLUMNS``): its outcome and length, and the robot's distance
 to the goal, speed and gap to the nearest human after its last step, which says where timed-out
 episodes stall. The files are written atomically; bad arguments, a bad config or an unwritable
@@ -98,15 +101,16 @@ class _ImageSimilarity(EpisodeObserver):
     one) on every ``is_stride``-th step of each counted episode; ticks the progress bar."""
 
     def __init__(self, policy, num_envs: int, thresholds: tuple, enabled: bool, stride: int,
-                 bar):
-        from pas.eval.metrics import ISAccumulator
+                 bar, cell_area: float = 0.01):
+        from pas.eval.metrics import ISAccumulator, RecallAccumulator
         self.policy, self.thresholds, self.enabled, self.stride = policy, thresholds, enabled, \
             stride
         self.bar = bar
         self.obs, self.est = ISAccumulator(num_envs), ISAccumulator(num_envs)
+        self.recall = RecallAccumulator(num_envs, cell_area)  # of the decoded estimate
 
     def before_act(self, obs: dict, counted: np.ndarray, t_episode: np.ndarray) -> None:
-        from pas.eval.metrics import image_similarity
+        from pas.eval.metrics import image_similarity, occluded_person_recall
         if not self.enabled:
             return
         scored = counted[t_episode[counted] % self.stride == 0]
@@ -117,12 +121,15 @@ class _ImageSimilarity(EpisodeObserver):
         est = self.policy.decode(obs)
         if est is not None:
             self.est.add(scored, image_similarity(est[scored], g_t, o_t, self.thresholds))
+            self.recall.add(scored, occluded_person_recall(est[scored], g_t, o_t,
+                                                           self.thresholds))
 
     def episode_end(self, env_index: int, counted: bool, record) -> None:
         if counted and self.bar is not None:
             self.bar.update(1)
         self.obs.finish(env_index, counted)
         self.est.finish(env_index, counted)
+        self.recall.finish(env_index, counted)
 
 
 def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: int | None = None,
@@ -151,7 +158,7 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
         bar = tqdm(total=episodes, desc=f"eval {cfg.method}", unit="ep", file=sys.stderr,
                    dynamic_ncols=True)
     observer = _ImageSimilarity(policy, n, tuple(cfg.eval.is_thresholds), compute_is, is_stride,
-                                bar)
+                                bar, cell_area=cfg.env.grid.resolution ** 2)
     t0 = time.perf_counter()
     try:
         played, steps = run_episodes(env, policy, episodes, seed_base, observer)
@@ -172,6 +179,7 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
         out.update(observer.obs.summary("is_obs_"))
         if observer.est.steps:
             out.update(observer.est.summary("is_est_"))
+            out.update(observer.recall.summary())
         out["is_stride"] = is_stride
     if per_episode is not None:
         dt = cfg.env.scenario.time_step

@@ -56,6 +56,8 @@ __all__ = [
     "mask_similarity",
     "image_similarity",
     "ISAccumulator",
+    "occluded_person_recall",
+    "RecallAccumulator",
     "summarize_episodes",
 ]
 
@@ -257,6 +259,79 @@ def image_similarity(estimate: np.ndarray, ground_truth: np.ndarray,
     out["total"] = out["occupied_free"] + out["occluded"]
     out["total_upstream"] = out["occupied_free"] + out["occluded_upstream"]
     return {k: out[k] for k in IS_KEYS}
+
+
+def occluded_person_recall(estimate: np.ndarray, ground_truth: np.ndarray,
+                           observation: np.ndarray,
+                           thresholds: tuple[float, float] = (0.4, 0.6)) -> dict[str, np.ndarray]:
+    """Per frame: the humans of G_t that O_t does not show, and how many the estimate finds.
+
+    A human is a 4-connected blob of occupied cells of G_t (two humans whose discs touch in the
+    grid count as one). O_t shows it when at least one of its cells is occupied in O_t; otherwise
+    it is occluded (hidden behind someone, or outside the field of view). The estimate finds an
+    occluded human when at least one of its cells is occupied in the estimate (>= the upper
+    threshold). ``false_occupied`` counts the estimate's occupied cells that are free in G_t.
+
+    estimate, ground_truth, observation: (N, H, W) codes or values, as :func:`image_similarity`.
+    Returns int64 arrays (N,): ``humans``, ``occluded``, ``found``, ``false_occupied`` (cells).
+    """
+    est = classify(estimate, thresholds) == OCCUPIED
+    gt = classify(ground_truth, thresholds) == OCCUPIED
+    obs = classify(observation, thresholds) == OCCUPIED
+    if not (est.shape == gt.shape == obs.shape) or est.ndim != 3:
+        raise ValueError(f"expected three (N, H, W) grids of one shape, got {est.shape}, "
+                         f"{gt.shape}, {obs.shape}")
+    cross = np.zeros((3, 3, 3), bool)  # 4-connected within a frame, never across frames
+    cross[1] = ndimage.generate_binary_structure(2, 1)
+    labels, count = ndimage.label(gt, structure=cross)
+    frame = np.zeros(count + 1, np.int64)
+    where = np.nonzero(labels)
+    frame[labels[where]] = where[0]
+    shown = np.zeros(count + 1, bool)
+    shown[labels[obs & gt]] = True
+    hit = np.zeros(count + 1, bool)
+    hit[labels[est & gt]] = True
+    n = est.shape[0]
+    blobs = frame[1:]
+    hidden = ~shown[1:]
+    return {"humans": np.bincount(blobs, minlength=n),
+            "occluded": np.bincount(blobs[hidden], minlength=n),
+            "found": np.bincount(blobs[hidden & hit[1:]], minlength=n),
+            "false_occupied": (est & ~gt).sum(axis=(1, 2))}
+
+
+class RecallAccumulator:
+    """Per-episode totals of :func:`occluded_person_recall`; ``summary`` gives the recall
+    (found / occluded over all scored frames), the occluded humans per frame and the estimate's
+    false-occupied area per frame [m^2], each with its episode-clustered SE (:func:`ratio_se`).
+    Same ``add`` / ``finish`` as :class:`ISAccumulator`."""
+
+    KEYS = ("occluded", "found", "false_occupied")
+
+    def __init__(self, num_envs: int, cell_area: float):
+        self.cell_area = float(cell_area)
+        self._acc = ISAccumulator(num_envs, self.KEYS)
+
+    def add(self, env_ids: np.ndarray, values: Mapping[str, np.ndarray]) -> None:
+        self._acc.add(env_ids, values)
+
+    def finish(self, i: int, keep: bool = True) -> None:
+        self._acc.finish(i, keep)
+
+    @property
+    def steps(self) -> int:
+        return self._acc.steps
+
+    def summary(self, prefix: str = "occluded_") -> dict[str, float]:
+        ep = {k: np.asarray(self._acc._episodes[k]) for k in self.KEYS}
+        frames = np.asarray(self._acc._episode_counts, np.float64)
+        recall, recall_se = ratio_se(ep["found"], ep["occluded"])
+        per_frame, per_frame_se = ratio_se(ep["occluded"], frames)
+        area, area_se = ratio_se(ep["false_occupied"] * self.cell_area, frames)
+        return {f"{prefix}recall": recall, f"{prefix}recall_se": recall_se,
+                f"{prefix}humans_per_frame": per_frame, f"{prefix}humans_per_frame_se":
+                per_frame_se, "est_false_occupied_m2": area, "est_false_occupied_m2_se": area_se,
+                f"{prefix}frames": self.steps}
 
 
 class ISAccumulator:
