@@ -58,8 +58,8 @@ robot_orca:
   max_neighbors: 10
   time_horizon: 5.0
   time_horizon_obst: 5.0
-  safety_space: 0.15
-  pref_speed: 2.0
+  safety_space: 0.0
+  pref_speed: 1.0
 model:
   encoder: vae
   grid_input: obs

@@ -1,0 +1,352 @@
+"""The paper's comparison table from a sweep of ``configs/sweeps/table.yaml``.
+
+    python -m pas.paper_table docs/results/paper_table/sweep --out docs/results/paper_table.md
+
+Reads the finished runs of the sweep folder (``<row>/seed_<k>/result.json``; work in progress is
+never counted) and writes, beside ``--out``:
+
+``paper_table.md``
+    per row the median and the mean ± standard error over seeds (sample std / sqrt(n)) of
+    success, collision and timeout rate, discomfort, navigation time and path length; the image
+    similarity (IS) of the raw O_t and of the decoded estimate, the occluded-person recall and
+    the estimate's false-occupied area (docs/evaluation.md); the training time per run; the
+    per-seed values; and the paired sign tests of PaS-VAE against every other row.
+``paper_table.csv`` / ``paper_table.json``
+    the same numbers, per row (CSV) and per row and seed (JSON).
+``paper_table_success.png``
+    success per row, every seed as a dot, the median as a bar.
+``paper_table_curves.png``
+    validation success against env steps, every seed of every learned row.
+
+The paired sign test, row A against row B on the same test seeds: for every test episode, the
+share of A's seeds that succeed on it and the share of B's; the episodes where the two differ
+are counted for A (A's share higher) or B, and the two-sided sign test (exact binomial,
+p = 0.5) is taken on those counts. With one run per row this is the usual paired sign test on
+the episodes where exactly one of the two succeeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import statistics
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from pas.config import METHODS, read_yaml
+from pas.eval.report import _finite, _mean_se, _png, load_results, plot_curves
+from pas.util import PasError, atomic_write_bytes
+
+__all__ = ["row_summary", "sign_test", "build_table", "write_table", "main"]
+
+REFERENCE = "pas-vae"  # the row every other one is tested against
+
+# (key, label, scale, decimals)
+OUTCOMES = (("success_rate", "success [%]", 100, 1),
+            ("collision_rate", "collision [%]", 100, 1),
+            ("timeout_rate", "timeout [%]", 100, 1))
+OTHERS = (("discomfort_rate", "discomfort [%]", 100, 2),
+          ("nav_time", "nav. time [s]", 1, 2),
+          ("path_length", "path length [m]", 1, 2))
+OCCLUSION = (("is_obs_occupied_free", "IS O_t occ.+free", 1, 1),
+             ("is_est_occupied_free", "IS estimate occ.+free", 1, 1),
+             ("is_est_occupied", "IS est. occupied", 1, 1),
+             ("is_est_free", "IS est. free", 1, 2),
+             ("occluded_recall", "occluded-person recall [%]", 100, 1),
+             ("occluded_humans_per_frame", "occluded humans / frame", 1, 2),
+             ("est_false_occupied_m2", "false-occupied area [m²]", 1, 2))
+METRICS = OUTCOMES + OTHERS + OCCLUSION
+
+
+def _orca_settings(run_dir: Path) -> str:
+    """Which robot ORCA an ORCA row used, from its run_config.yaml."""
+    try:
+        ro = read_yaml(run_dir / "run_config.yaml").get("robot_orca", {})
+    except Exception:  # noqa: BLE001 - a missing config only loses the label
+        return ""
+    space, speed = ro.get("safety_space"), ro.get("pref_speed")
+    if space == 0.0 and speed == 1.0:
+        return "CrowdNav's robot ORCA: safety 0 m, 1 m/s"
+    return f"today's robot ORCA: safety {space} m, {speed} m/s"
+
+
+def row_summary(name: str, runs: list[dict]) -> dict:
+    """Median, mean and SE over seeds of every metric of one row, and its seeds' values."""
+    sw = [r["sweep"] for r in runs]
+    learned = bool(sw[0].get("learned", True))
+    rec = {"row": name, "method": runs[0].get("method", sw[0].get("method", name)),
+           "learned": learned, "seeds": [s["seed"] for s in sw],
+           "total_steps": sorted({int(s.get("total_steps", 0) or 0) for s in sw}),
+           "train_steps": sorted({int(s.get("train_steps", 0) or 0) for s in sw}),
+           "episodes": sorted({int(r.get("episodes", 0) or 0) for r in runs}),
+           "settings": "" if learned else _orca_settings(Path(sw[0]["dir"]))}
+    for key, *_ in METRICS:
+        vals = [r.get(key) for r in runs]
+        finite = [float(v) for v in vals if _finite(v)]
+        rec[key] = {"values": [float(v) if _finite(v) else None for v in vals],
+                    "median": statistics.median(finite) if finite else math.nan,
+                    "mean": _mean_se(finite)[0], "se": _mean_se(finite)[1]}
+    train = [float(s.get("train_wall_time_s") or 0) for s in sw] if learned else []
+    run = [float(s.get("wall_time_s") or 0) for s in sw]
+    rec["train_minutes"] = [t / 60 for t in train]
+    rec["run_minutes"] = [t / 60 for t in run]
+    rec["checkpoints"] = [s.get("checkpoint") for s in sw]
+    return rec
+
+
+def _successes(result: dict) -> dict[int, bool]:
+    if "collision_seeds" not in result or "seed_base" not in result:
+        raise PasError(f"{result.get('sweep', {}).get('dir', '?')}: no per-episode seeds in "
+                       f"the result (collision_seeds, seed_base)")
+    failed = set(result["collision_seeds"]) | set(result.get("timeout_seeds", []))
+    base, n = int(result["seed_base"]), int(result["episodes"])
+    return {s: s not in failed for s in range(base, base + n)}
+
+
+def sign_test(a_runs: list[dict], b_runs: list[dict]) -> dict:
+    """Paired sign test of two rows on the same test episodes (see the module docstring)."""
+    from scipy.stats import binomtest
+    a = [_successes(r) for r in a_runs]
+    b = [_successes(r) for r in b_runs]
+    seeds = set(a[0])
+    if any(set(x) != seeds for x in a + b):
+        raise PasError("the two rows were not tested on the same episodes: no paired test")
+    better = worse = 0
+    for s in sorted(seeds):
+        pa = sum(x[s] for x in a) / len(a)
+        pb = sum(x[s] for x in b) / len(b)
+        better += pa > pb
+        worse += pa < pb
+    n = better + worse
+    p = binomtest(better, n, 0.5).pvalue if n else 1.0
+    return {"episodes": len(seeds), "a_better": better, "b_better": worse,
+            "ties": len(seeds) - n, "p": float(p)}
+
+
+def build_table(sweep_dir: Path) -> dict:
+    """Everything the files are written from (also the JSON)."""
+    rows = load_results(sweep_dir)
+    if not rows:
+        raise PasError(f"{sweep_dir}: no finished run (no <row>/seed_<k>/result.json)")
+    try:
+        plan = json.loads((sweep_dir / "sweep.json").read_text())
+    except (OSError, ValueError):
+        plan = {}
+    order = _table_order(rows)
+    summaries = [row_summary(n, rows[n]) for n in order]
+    tests = {}
+    if REFERENCE in rows:
+        for n in order:
+            if n != REFERENCE:
+                tests[n] = sign_test(rows[REFERENCE], rows[n])
+    planned = {(r["row"], r["seed"]) for r in plan.get("runs", [])}
+    have = {(n, r["sweep"]["seed"]) for n, v in rows.items() for r in v}
+    return {"sweep_dir": str(sweep_dir), "rows": summaries, "sign_tests": tests,
+            "missing": [f"{r}/seed_{s}" for r, s in sorted(planned - have)],
+            "planned_runs": len(planned), "finished_runs": len(have), "_results": rows}
+
+
+def _table_order(rows: dict[str, list[dict]]) -> list[str]:
+    """The paper's row order (METHODS); a variant (gt-orca-crowdnav) right after its method."""
+    def key(name):
+        r = rows[name][0]
+        method = r.get("sweep", {}).get("method") or r.get("method", name)
+        return (METHODS.index(method) if method in METHODS else len(METHODS), name != method,
+                name)
+    return sorted(rows, key=key)
+
+
+def _fmt(v: float, scale: float, dec: int) -> str:
+    return f"{v * scale:.{dec}f}" if _finite(v) else "–"
+
+
+def _median_mean(m: dict, scale: float, dec: int) -> tuple[str, str]:
+    mean = _fmt(m["mean"], scale, dec)
+    if _finite(m["se"]):
+        mean += f" ± {m['se'] * scale:.{dec}f}"
+    return _fmt(m["median"], scale, dec), mean
+
+
+def _label(rec: dict) -> str:
+    return rec["row"] + (f" ({rec['settings']})" if rec["settings"] else "")
+
+
+def format_markdown(t: dict, out_name: str) -> str:
+    L = []
+    rows = t["rows"]
+    steps = sorted({s for r in rows if r["learned"] for s in r["train_steps"]})
+    eps = sorted({e for r in rows for e in r["episodes"]})
+    L.append("# The paper's table: every row at one budget\n")
+    L.append("Made by `python -m pas.paper_table docs/results/paper_table/sweep --out "
+             f"docs/results/{out_name}` from the sweep of `configs/sweeps/table.yaml` "
+             "(`python -m pas.sweep --config configs/sweeps/table.yaml --out "
+             "docs/results/paper_table/sweep --num-cpus 2`; the commands and the choices are in "
+             "`docs/results/paper_table/README.md`).\n")
+    L.append(f"Learned rows: {', '.join(f'{s:,}' for s in steps) or '–'} env steps per run; "
+             f"every run tested on {', '.join(map(str, eps))} test episodes (seeds 1000 on). "
+             "Median and mean ± standard error over seeds (sample std / sqrt(n); a single "
+             "run has no SE). The ORCA rows are deterministic: one run each.\n")
+    if t["missing"]:
+        L.append(f"**Not finished yet ({len(t['missing'])} of {t['planned_runs']} planned "
+                 f"runs):** {', '.join(t['missing'])}.\n")
+    head = ["row", "seeds"]
+    for _, label, *_ in OUTCOMES:
+        head += [f"{label} median", f"{label} mean ± SE"]
+    L.append("| " + " | ".join(head) + " |")
+    L.append("|" + "|".join(["---", "---:"] + ["---:"] * (len(head) - 2)) + "|")
+    for r in rows:
+        cells = [_label(r), str(len(r["seeds"]))]
+        for key, _, sc, dec in OUTCOMES:
+            cells += list(_median_mean(r[key], sc, dec))
+        L.append("| " + " | ".join(cells) + " |")
+    L.append("\nThe other episode metrics (mean ± SE over seeds; navigation time and path length "
+             "over successful episodes) and the training time per run:\n")
+    head = ["row"] + [label for _, label, *_ in OTHERS] + ["training [min] per run"]
+    L.append("| " + " | ".join(head) + " |")
+    L.append("|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|")
+    for r in rows:
+        cells = [r["row"]] + [_median_mean(r[k], sc, dec)[1] for k, _, sc, dec in OTHERS]
+        cells.append(", ".join(f"{m:.0f}" for m in r["train_minutes"]) or "–")
+        L.append("| " + " | ".join(cells) + " |")
+    occ = [r for r in rows if any(_finite(v) for v in r["is_est_occupied_free"]["values"])]
+    L.append("\n## Occlusion inference\n")
+    L.append("Image similarity (IS, lower is better; 400 when exactly one of the two maps is "
+             "empty) of the raw observation O_t and of the decoded estimate against G_t on every "
+             "5th step of the test episodes; the occluded-person recall: of the humans in G_t "
+             "that O_t does not show, the share the estimate marks occupied, and the estimate's "
+             "occupied area that is free in G_t (definitions: `docs/evaluation.md`). Mean ± SE "
+             "over seeds.\n")
+    if occ:
+        head = ["row"] + [label for _, label, *_ in OCCLUSION]
+        L.append("| " + " | ".join(head) + " |")
+        L.append("|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|")
+        for r in occ:
+            L.append("| " + " | ".join([r["row"]] + [_median_mean(r[k], sc, dec)[1]
+                                                     for k, _, sc, dec in OCCLUSION]) + " |")
+    else:
+        L.append("No row with a decoded estimate has finished yet.")
+    if t["sign_tests"]:
+        L.append(f"\n## Paired sign tests: {REFERENCE} against every other row\n")
+        L.append("On each test episode, the share of each row's seeds that succeed; *better* "
+                 f"counts the episodes where {REFERENCE}'s share is higher, *worse* where it is "
+                 "lower; two-sided exact sign test on those.\n")
+        L.append(f"| {REFERENCE} vs | episodes | better | worse | ties | p |")
+        L.append("|---|---:|---:|---:|---:|---:|")
+        for n, s in t["sign_tests"].items():
+            L.append(f"| {n} | {s['episodes']} | {s['a_better']} | {s['b_better']} | "
+                     f"{s['ties']} | {s['p']:.3g} |")
+    L.append("\n## Every seed\n")
+    head = ["row", "seed"] + [label for _, label, *_ in OUTCOMES + OTHERS] + [
+        "IS estimate occ.+free", "recall [%]", "checkpoint", "training [min]"]
+    L.append("| " + " | ".join(head) + " |")
+    L.append("|" + "|".join(["---", "---:"] + ["---:"] * (len(head) - 2)) + "|")
+    for r in rows:
+        for i, seed in enumerate(r["seeds"]):
+            cells = [r["row"], str(seed)]
+            for k, _, sc, dec in OUTCOMES + OTHERS:
+                cells.append(_fmt(r[k]["values"][i] if r[k]["values"][i] is not None
+                                  else math.nan, sc, dec))
+            for k, sc, dec in (("is_est_occupied_free", 1, 1), ("occluded_recall", 100, 1)):
+                v = r[k]["values"][i]
+                cells.append(_fmt(v if v is not None else math.nan, sc, dec))
+            cells.append(str(r["checkpoints"][i] or "–"))
+            cells.append(f"{r['train_minutes'][i]:.0f}" if r["learned"] else "–")
+            L.append("| " + " | ".join(cells) + " |")
+    L.append(f"\n`{Path(out_name).stem}_success.png`: success per row, every seed a dot, the "
+             f"median a bar. `{Path(out_name).stem}_curves.png`: validation success (100 "
+             "episodes) against env steps, every seed of every learned row.")
+    return "\n".join(L) + "\n"
+
+
+def write_csv(t: dict) -> bytes:
+    fields = ["row", "method", "settings", "seeds", "total_steps", "episodes"]
+    for key, *_ in METRICS:
+        fields += [f"{key}_median", f"{key}_mean", f"{key}_se"]
+    fields += ["train_minutes_median"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fields, lineterminator="\n")
+    w.writeheader()
+    for r in t["rows"]:
+        rec = {"row": r["row"], "method": r["method"], "settings": r["settings"],
+               "seeds": " ".join(map(str, r["seeds"])),
+               "total_steps": "/".join(map(str, r["total_steps"])),
+               "episodes": "/".join(map(str, r["episodes"])),
+               "train_minutes_median": (f"{statistics.median(r['train_minutes']):.1f}"
+                                        if r["train_minutes"] else "")}
+        for key, *_ in METRICS:
+            for part in ("median", "mean", "se"):
+                v = r[key][part]
+                rec[f"{key}_{part}"] = repr(float(v)) if _finite(v) else ""
+        w.writerow(rec)
+    return buf.getvalue().encode()
+
+
+def plot_success(t: dict) -> bytes:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = t["rows"]
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(rows) + 2), 3.8))
+    for i, r in enumerate(rows):
+        vals = [100 * v for v in r["success_rate"]["values"] if v is not None]
+        color = "tab:blue" if r["learned"] else "tab:gray"
+        ax.bar(i, 100 * r["success_rate"]["median"], 0.6, color=color, alpha=0.35)
+        ax.plot([i] * len(vals), vals, "o", color=color, ms=5, mec="k", mew=0.5)
+    ax.set_xticks(range(len(rows)), [r["row"].replace("-crowdnav", "\n(CrowdNav)")
+                                     for r in rows], fontsize=8, rotation=30, ha="right")
+    ax.set_ylabel("test success [%]\n(bar: median, dots: seeds)")
+    ax.set_ylim(0, 102)
+    ax.grid(axis="y", alpha=0.3)
+    data = _png(fig)
+    plt.close(fig)
+    return data
+
+
+def write_table(sweep_dir: str | Path, out: str | Path) -> list[Path]:
+    sweep_dir, out = Path(sweep_dir), Path(out)
+    t = build_table(sweep_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stem = out.with_suffix("")
+    files = [out, stem.with_suffix(".csv"), stem.with_suffix(".json"),
+             Path(f"{stem}_success.png")]
+    atomic_write_bytes(files[0], format_markdown(t, out.name).encode())
+    atomic_write_bytes(files[1], write_csv(t))
+    data = {k: v for k, v in t.items() if not k.startswith("_")}
+    atomic_write_bytes(files[2], (json.dumps(_clean(data), indent=2) + "\n").encode())
+    atomic_write_bytes(files[3], plot_success(t))
+    learned = {n: v for n, v in t["_results"].items() if v[0]["sweep"].get("learned", True)}
+    curves = plot_curves(learned) if learned else None
+    if curves is not None:
+        files.append(Path(f"{stem}_curves.png"))
+        atomic_write_bytes(files[-1], curves)
+    return files
+
+
+def _clean(v):
+    """NaN -> None, recursively (strict JSON)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    return v
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m pas.paper_table",
+                                description=__doc__.split("\n")[0])
+    p.add_argument("sweep_dir", help="the --out folder of the table sweep")
+    p.add_argument("--out", required=True, metavar="FILE.md",
+                   help="the markdown table; the CSV, JSON and PNGs go beside it")
+    args = p.parse_args(argv)
+    if not Path(args.sweep_dir).is_dir():
+        raise PasError(f"{args.sweep_dir}: not a folder")
+    files = write_table(args.sweep_dir, args.out)
+    print(Path(args.out).read_text())
+    print("pas.paper_table: wrote " + ", ".join(map(str, files)), file=sys.stderr)
+    return 0

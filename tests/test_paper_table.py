@@ -1,0 +1,115 @@
+"""pas.paper_table on a hand-made sweep folder: medians, means and SEs over seeds, the paired
+sign test episode by episode, the files beside --out, and work in progress left out."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import pytest
+
+from pas.eval.paper_table import build_table, main, sign_test
+
+BASE, N = 1000, 10
+
+
+def _result(row: str, seed: int, failed: list[int], learned: bool, **extra) -> dict:
+    sr = 1 - len(failed) / N
+    return {"method": row.replace("-crowdnav", ""), "episodes": N, "seed_base": BASE,
+            "success_rate": sr, "success_rate_se": 0.1, "collision_rate": 1 - sr,
+            "collision_rate_se": 0.1, "timeout_rate": 0.0, "timeout_rate_se": 0.0,
+            "collision_seeds": failed, "timeout_seeds": [], **extra,
+            "sweep": {"row": row, "seed": seed, "learned": learned,
+                      "total_steps": 3000 if learned else 0,
+                      "train_steps": 3072 if learned else 0,
+                      "train_wall_time_s": 600.0 * (seed + 1) if learned else 0.0,
+                      "wall_time_s": 700.0, "checkpoint": "train/best.pt" if learned else None}}
+
+
+def _write(root, row, seed, res, orca=None):
+    d = root / row / f"seed_{seed}"
+    d.mkdir(parents=True)
+    (d / "result.json").write_text(json.dumps(res))
+    if orca is not None:
+        (d / "run_config.yaml").write_text(
+            f"robot_orca:\n  safety_space: {orca[0]}\n  pref_speed: {orca[1]}\n")
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    root = tmp_path / "sweep"
+    # pas-vae fails on 1000 (all seeds), 1001 (seed 0 only), 1002 (seeds 0 and 1)
+    fails = {0: [1000, 1001, 1002], 1: [1000, 1002], 2: [1000]}
+    for seed, f in fails.items():
+        _write(root, "pas-vae", seed, _result("pas-vae", seed, f, True,
+                                              is_est_occupied_free=20.0 + seed,
+                                              is_est_occupied_free_se=1.0,
+                                              occluded_recall=0.5, occluded_recall_se=0.1))
+    # obs-orca (one deterministic run) fails on 1000, 1001, 1003, 1004
+    _write(root, "obs-orca", 0, _result("obs-orca", 0, [1000, 1001, 1003, 1004], False),
+           orca=(0.15, 2.0))
+    _write(root, "obs-orca-crowdnav", 0, _result("obs-orca-crowdnav", 0, [1005], False),
+           orca=(0.0, 1.0))
+    (root / "pas-vae" / "seed_3").mkdir()  # work in progress: no result.json
+    (root / "sweep.json").write_text(json.dumps({"runs": [
+        {"row": "pas-vae", "seed": s} for s in range(4)] + [
+        {"row": "obs-orca", "seed": 0}, {"row": "obs-orca-crowdnav", "seed": 0}]}))
+    return root
+
+
+def test_medians_means_and_sign_tests(sweep):
+    t = build_table(sweep)
+    rows = {r["row"]: r for r in t["rows"]}
+    assert list(rows) == ["obs-orca", "obs-orca-crowdnav", "pas-vae"]
+    pv = rows["pas-vae"]
+    assert pv["seeds"] == [0, 1, 2]
+    assert pv["success_rate"]["values"] == pytest.approx([0.7, 0.8, 0.9])
+    assert pv["success_rate"]["median"] == pytest.approx(0.8)
+    assert pv["success_rate"]["mean"] == pytest.approx(0.8)
+    assert pv["success_rate"]["se"] == pytest.approx(0.1 / math.sqrt(3))
+    assert pv["is_est_occupied_free"]["median"] == pytest.approx(21.0)
+    assert pv["train_minutes"] == pytest.approx([10, 20, 30])
+    assert math.isnan(rows["obs-orca"]["success_rate"]["se"])  # one run: no SE
+    assert rows["obs-orca"]["settings"].startswith("today's")
+    assert rows["obs-orca-crowdnav"]["settings"].startswith("CrowdNav's")
+    assert t["missing"] == ["pas-vae/seed_3"]
+    # Episode shares of pas-vae's seeds: 1000: 0, 1001: 2/3, 1002: 1/3, the others 1; obs-orca:
+    # 0 on 1000, 1001, 1003 and 1004, else 1. pas-vae is higher on 1001, 1003 and 1004, lower
+    # on 1002, level on the other six.
+    s = t["sign_tests"]["obs-orca"]
+    assert (s["a_better"], s["b_better"], s["ties"]) == (3, 1, 6)
+    from scipy.stats import binomtest
+    assert s["p"] == pytest.approx(binomtest(3, 4, 0.5).pvalue)
+
+
+def test_sign_test_refuses_other_episodes():
+    from pas.util import PasError
+    a = [_result("pas-vae", 0, [], True)]
+    b = [dict(_result("obs-orca", 0, [], False), seed_base=2000)]
+    with pytest.raises(PasError, match="same episodes"):
+        sign_test(a, b)
+
+
+def test_command_writes_every_file(sweep, tmp_path, capsys):
+    out = tmp_path / "docs" / "paper_table.md"
+    assert main([str(sweep), "--out", str(out)]) == 0
+    md = out.read_text()
+    assert "| pas-vae | 3 | 80.0 | 80.0 ± 5.8 |" in md
+    assert "obs-orca (today's robot ORCA: safety 0.15 m, 2.0 m/s)" in md
+    assert "Not finished yet (1 of 6 planned runs):** pas-vae/seed_3" in md
+    assert "| obs-orca | 10 | 3 | 1 | 6 |" in md
+    with open(out.with_suffix(".csv"), newline="") as fh:
+        rows = {r["row"]: r for r in csv.DictReader(fh)}
+    assert float(rows["pas-vae"]["success_rate_median"]) == pytest.approx(0.8)
+    assert rows["pas-vae"]["train_minutes_median"] == "20.0"
+    data = json.loads(out.with_suffix(".json").read_text())
+    assert data["finished_runs"] == 5 and data["sign_tests"]["obs-orca"]["a_better"] == 3
+    for name in ("paper_table_success.png",):
+        assert (out.parent / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_empty_folder_is_a_clear_error(tmp_path):
+    from pas.util import PasError
+    with pytest.raises(PasError, match="no finished run"):
+        build_table(tmp_path)
