@@ -35,8 +35,42 @@ def test_render_bad_input_fails_first(tmp_path):
     r = run_cli("pas.render", "--method", "gt-orca", "--out", str(blocker / "x"))
     assert r.returncode != 0 and "cannot write" in r.stderr
     r = run_cli("pas.render", "--out", str(tmp_path / "y"))
-    assert r.returncode != 0 and "exactly one of --method or --checkpoint" in r.stderr
+    assert r.returncode != 0 and "give --method or --checkpoint" in r.stderr
     assert not (tmp_path / "y").exists()
+    r = run_cli("pas.render", "--method", "gt-orca", "--label", "a", "--label", "b", "--out",
+                str(tmp_path / "y"))
+    assert r.returncode != 0 and "2 given for 1 policies" in r.stderr
+
+
+def test_two_policies_side_by_side_and_stills(tmp_path):
+    imageio = pytest.importorskip("imageio.v2")
+    out = tmp_path / "cmp"
+    r = run_cli("pas.render", "--method", "gt-orca", "--method", "obs-orca", "--seed", "1003",
+                "--out", str(out), "--set", "env.scenario.max_steps=12", "--no-mp4",
+                "--frames", "0,5")
+    assert r.returncode == 0, r.stderr
+    for label in ("gt-orca", "obs-orca"):
+        s = json.loads((out / label / "seed1003.json").read_text())
+        assert s["label"] == label and s["stills"] == [0, 5]
+        one = imageio.imread(out / label / "seed1003_frames.png")
+        frame = imageio.mimread(out / label / "seed1003.gif")[0]
+        assert one.shape[0] == 2 * frame.shape[0]  # the two frames stacked
+    side = imageio.imread(out / "seed1003_trajectories.png")
+    single = imageio.imread(out / "gt-orca" / "seed1003_trajectory.png")
+    assert side.shape[1] == 2 * single.shape[1] and side.shape[0] > single.shape[0]
+
+
+def test_pick_frames_prefers_occluded_humans_in_the_window():
+    from pas.eval.render import EpisodeRecord, pick_frames
+    rec = EpisodeRecord(seed=0, method="x", time_step=0.25, robot_radius=0.3, fov_radius=3.0,
+                        grid_extent=5.0, goal=np.zeros(2))
+    for t in range(30):
+        rec.robot.append(np.zeros(2))
+        far = 20.0 if t != 3 else 1.0  # frame 3: the second human is inside the window
+        rec.humans.append(np.array([[1.0, 1.0, 0, 0, 0.3], [far, 0.0, 0, 0, 0.3]]))
+        rec.status.append(np.array([2 if t in (3, 12, 20) else 0, 2]))
+    assert pick_frames(rec, n=4, gap=8) == [3, 12, 20]
+    assert pick_frames(rec, n=1) == [3]  # two occluded humans inside the window
 
 
 def test_record_and_draw_with_decoded_estimate():

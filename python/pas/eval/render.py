@@ -18,6 +18,15 @@ Writes into ``--out``:
   every human, their disks every ``--traj-every`` steps fading from old to new, disk edges
   coloured by visibility at that time.
 - ``seed<S>.json``: outcome, steps, the command and the config hash.
+- with ``--frames auto`` (or a list of steps): ``seed<S>_frames.png``, those animation frames
+  stacked, e.g. the frames with the most occluded humans inside the grid window.
+
+Several policies on the same seed (``--checkpoint`` / ``--method`` repeated, ``--label`` to name
+them): each goes into ``OUT/<label>/`` and ``OUT/seed<S>_trajectories.png`` puts their trajectory
+plots side by side::
+
+    python -m pas.render --checkpoint runs/seq_gt_vae --checkpoint runs/obs_fe \
+        --checkpoint runs/pas_vae --seed 1003 --out runs/compare
 
 The env resets itself when an episode ends, so the last frame's humans are their positions one
 step earlier advanced by their velocity (the robot and both grids are exact); the frame says so.
@@ -347,16 +356,71 @@ def _write_video(frames: list[np.ndarray], path: Path, fps: float) -> None:
 # ---- command line -------------------------------------------------------------------------------
 
 
+def pick_frames(rec: EpisodeRecord, n: int = 4, gap: int = 8) -> list[int]:
+    """Up to `n` frames, in time order and at least `gap` steps apart, where the most humans
+    inside the grid window are occluded (status 2): the frames that show occlusion inference."""
+    scores = []
+    for t, (robot, humans, status) in enumerate(zip(rec.robot, rec.humans, rec.status)):
+        inside = np.all(np.abs(humans[:, :2] - robot) < rec.grid_extent, axis=1)
+        scores.append(int(np.sum(inside & (status == 2))))
+    chosen: list[int] = []
+    for t in np.argsort(-np.asarray(scores), kind="stable"):
+        if scores[t] == 0 or len(chosen) == n:
+            break
+        if all(abs(int(t) - c) >= gap for c in chosen):
+            chosen.append(int(t))
+    return sorted(chosen)
+
+
+def tile(images: list[np.ndarray], titles: list[str] | None = None, axis: int = 1,
+         dpi: int = 100) -> np.ndarray:
+    """RGB images side by side (axis 1) or stacked (axis 0), padded white to a common size,
+    each under its title."""
+    if titles:
+        _, plt = _mpl()
+        titled = []
+        for img, title in zip(images, titles):
+            h, w = img.shape[:2]
+            fig = plt.figure(figsize=(w / dpi, 0.35), dpi=dpi)
+            fig.text(0.5, 0.5, title, ha="center", va="center", fontsize=11)
+            fig.canvas.draw()
+            band = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+            plt.close(fig)
+            band = band[:, :w] if band.shape[1] >= w else np.pad(
+                band, ((0, 0), (0, w - band.shape[1]), (0, 0)), constant_values=255)
+            titled.append(np.concatenate([band, img[..., :3]], axis=0))
+        images = titled
+    other = 1 - axis
+    size = max(img.shape[other] for img in images)
+    padded = []
+    for img in images:
+        pad = [(0, 0), (0, 0), (0, 0)]
+        pad[other] = (0, size - img.shape[other])
+        padded.append(np.pad(img[..., :3], pad, constant_values=255))
+    return np.concatenate(padded, axis=axis)
+
+
+def _write_png(image: np.ndarray, path: Path) -> None:
+    import imageio.v2 as imageio
+    with atomic_replace(path, suffix=".png") as tmp:
+        imageio.imwrite(tmp, image, format="PNG")
+
+
 def _parser() -> argparse.ArgumentParser:
     from pas.cli import nonneg_int, positive_int
     from pas.eval.evaluate import ORCA_METHODS
     p = argparse.ArgumentParser(prog="python -m pas.render",
                                 description="Animate one episode (GIF, MP4) and plot its "
                                             "trajectory (PNG).")
-    p.add_argument("--method", choices=ORCA_METHODS, help="model-based robot")
-    p.add_argument("--checkpoint", metavar="DIR|FILE.pt",
-                   help="learned policy instead of --method: a run folder or one of its "
-                        "weights files")
+    p.add_argument("--method", choices=ORCA_METHODS, action="append", default=[],
+                   help="model-based robot (repeatable)")
+    p.add_argument("--checkpoint", metavar="DIR|FILE.pt", action="append", default=[],
+                   help="learned policy: a run folder or one of its weights files (repeatable; "
+                        "with more than one policy each goes into OUT/<label>/ and "
+                        "OUT/seed<S>_trajectories.png shows them side by side)")
+    p.add_argument("--label", action="append", default=[],
+                   help="names of the policies, in the order --method, then --checkpoint "
+                        "(default: their methods)")
     p.add_argument("--seed", type=nonneg_int, default=1000, help="episode seed (default 1000)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--config", metavar="F", action="append", default=[],
@@ -367,35 +431,32 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--dpi", type=positive_int, default=80, help="animation resolution")
     p.add_argument("--traj-every", type=positive_int, default=8,
                    help="trajectory plot: disks every N steps (default 8 = 2 s)")
+    p.add_argument("--frames", metavar="auto|T,T,...",
+                   help="also seed<S>_frames.png: these animation frames stacked (auto: up to "
+                        "4 frames with the most occluded humans inside the grid window)")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="torch device (checkpoint)")
     p.add_argument("--no-mp4", action="store_true", help="GIF and PNG only")
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from pas.eval.evaluate import (check_checkpoint, check_writable_dir, load_checkpoint_agent,
-                              make_policy)
-    argv = list(sys.argv[1:] if argv is None else argv)
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if (args.method is None) == (args.checkpoint is None):
-        parser.error("give exactly one of --method or --checkpoint")
-    if not (0 < args.fps <= 60):
-        parser.error(f"--fps should be in (0, 60], got {args.fps}")
-    out = Path(args.out)
-    check_writable_dir(out)
-    agent = None
+def _frame_list(text: str | None, rec: EpisodeRecord) -> list[int]:
+    if not text:
+        return []
+    if text == "auto":
+        return pick_frames(rec)
     try:
-        if args.checkpoint:
-            check_checkpoint(args.checkpoint)
-            base = load_config(args.config, args.overrides)
-            agent = load_checkpoint_agent(args.checkpoint, args.device or base.train.device)
-            cfg = load_config(args.config, args.overrides, base=agent.config)
-        else:
-            cfg = load_config(args.config, args.overrides + [f"method={args.method}"])
-    except (ConfigError, FileNotFoundError) as e:
-        raise SystemExit(f"error: {e}") from None
+        ts = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"error: --frames: expected auto or steps like 10,20,30, got {text!r}")
+    bad = [t for t in ts if not 0 <= t <= rec.steps]
+    if bad:
+        raise SystemExit(f"error: --frames: {bad} outside the episode's frames 0..{rec.steps}")
+    return ts
 
+
+def render_one(cfg, agent, args, argv: list[str], out: Path, label: str, source: str) -> dict:
+    """Records and draws one policy's episode into `out`; returns its summary."""
+    from pas.eval.evaluate import make_policy
     t0 = time.perf_counter()
     rec = record_episode(cfg, make_policy(cfg.method, cfg, agent), args.seed)
     t_rec = time.perf_counter() - t0
@@ -408,15 +469,68 @@ def main(argv: Sequence[str] | None = None) -> int:
         _write_video(frames, f, args.fps)
     png = out / f"{stem}_trajectory.png"
     render_trajectory(rec, png, args.traj_every)
+    files.append(png)
+    stills = _frame_list(args.frames, rec)
+    if stills:
+        files.append(out / f"{stem}_frames.png")
+        _write_png(tile([frames[t] for t in stills], axis=0), files[-1])
     wall = time.perf_counter() - t0
     summary = {
-        "method": cfg.method, "checkpoint": args.checkpoint, "seed": args.seed,
-        "outcome": rec.outcome, "steps": rec.steps, "time_s": rec.steps * rec.time_step,
-        "frames": len(frames), "files": [f.name for f in files] + [png.name],
+        "method": cfg.method, "label": label, "policy": source, "seed": args.seed,
+        "outcome": rec.outcome,
+        "steps": rec.steps, "time_s": rec.steps * rec.time_step, "frames": len(frames),
+        "stills": stills, "files": [f.name for f in files],
         "command": "python -m pas.render " + shlex.join(argv),
         "config_hash": config_hash(cfg), "wall_time_s": round(wall, 2),
     }
     atomic_write_bytes(out / f"{stem}.json", (json.dumps(summary, indent=2) + "\n").encode())
-    print(f"seed {args.seed}: {rec.outcome} after {rec.steps} steps; {len(frames)} frames drawn "
-          f"in {t_draw:.1f} s, total {wall:.1f} s -> {', '.join(str(f) for f in files + [png])}")
+    print(f"{label} seed {args.seed}: {rec.outcome} after {rec.steps} steps; {len(frames)} "
+          f"frames drawn in {t_draw:.1f} s, total {wall:.1f} s -> "
+          f"{', '.join(str(f) for f in files)}")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from pas.eval.evaluate import check_checkpoint, check_writable_dir, load_checkpoint_agent
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    policies = [("method", m) for m in args.method] + [("checkpoint", c) for c in args.checkpoint]
+    if not policies:
+        parser.error("give --method or --checkpoint (each repeatable)")
+    if args.label and len(args.label) != len(policies):
+        parser.error(f"--label: {len(args.label)} given for {len(policies)} policies")
+    if not (0 < args.fps <= 60):
+        parser.error(f"--fps should be in (0, 60], got {args.fps}")
+    out = Path(args.out)
+    check_writable_dir(out)
+    loaded = []
+    try:  # every policy loads before any drawing
+        for kind, what in policies:
+            if kind == "checkpoint":
+                check_checkpoint(what)
+                base = load_config(args.config, args.overrides)
+                agent = load_checkpoint_agent(what, args.device or base.train.device)
+                cfg = load_config(args.config, args.overrides, base=agent.config)
+            else:
+                agent, cfg = None, load_config(args.config, args.overrides + [f"method={what}"])
+            loaded.append((cfg, agent))
+    except (ConfigError, FileNotFoundError) as e:
+        raise SystemExit(f"error: {e}") from None
+    labels = args.label or [cfg.method for cfg, _ in loaded]
+    if len(set(labels)) != len(labels):
+        parser.error(f"two policies would share the folder of label {labels}: give --label")
+    if len(loaded) == 1:
+        render_one(*loaded[0], args, argv, out, labels[0], policies[0][1])
+        return 0
+    summaries = [render_one(cfg, agent, args, argv, out / label, label, what)
+                 for (cfg, agent), label, (_, what) in zip(loaded, labels, policies)]
+    import imageio.v2 as imageio
+    images = [imageio.imread(out / label / f"seed{args.seed}_trajectory.png")
+              for label in labels]
+    titles = [f"{label}: {s['outcome']} after {s['time_s']:.1f} s"
+              for label, s in zip(labels, summaries)]
+    side = out / f"seed{args.seed}_trajectories.png"
+    _write_png(tile(images, titles, axis=1), side)
+    print(f"-> {side}")
     return 0
