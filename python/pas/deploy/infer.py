@@ -144,6 +144,7 @@ class PolicyRunner:
         import torch
 
         self.torch = torch
+        torch.set_flush_denormal(True)  # see pas.learn.agent.configure_torch
         torch.set_num_threads(max(1, int(threads)))
         self.sha256, self.meta = verify_model_file(model_path)
         check_expected(self.meta, expect or {}, str(model_path))

@@ -331,9 +331,8 @@ def _main(argv: Sequence[str] | None) -> int:
             check_checkpoint(args.checkpoint)
             base = load_config(args.config, overrides)  # validates files and --set first
             device = args.device or base.train.device
-            if args.threads:
-                import torch
-                torch.set_num_threads(args.threads)
+            from pas.learn.agent import configure_torch
+            configure_torch(args.threads)
             agent = load_checkpoint_agent(args.checkpoint, device)
             cfg = load_config(args.config, overrides, base=agent.config)
         else:

@@ -68,6 +68,7 @@ class BackgroundCollector:
         def work():
             try:
                 torch.set_num_threads(1)  # one core per side
+                torch.set_flush_denormal(True)  # as the learner (pas.learn.agent.configure_torch)
                 self.done = (storage, self.collector.collect(self.actor, storage))
             except BaseException as error:  # handed to the learner in wait()
                 self.error = error

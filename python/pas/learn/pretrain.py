@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pas.learn.agent import resolve_device
+from pas.learn.agent import configure_torch, resolve_device
 from pas.config import Config, ConfigError, config_to_dict, load_config, save_config
 from pas.util import PasError, atomic_write_bytes
 from pas.sim.envs import CrowdVectorEnv
@@ -153,8 +153,7 @@ def prepare_run(cfg: Config, out: Path, prog: str) -> torch.device:
     except OSError as e:
         raise PasError(f"output folder {out} is not writable: {e.strerror or e}") from None
     torch.manual_seed(cfg.train.seed)
-    if cfg.train.torch_threads:
-        torch.set_num_threads(cfg.train.torch_threads)
+    configure_torch(cfg.train.torch_threads)
     return resolve_device(cfg.train.device)
 
 

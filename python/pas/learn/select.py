@@ -33,7 +33,8 @@ from pathlib import Path
 import torch
 
 from pas.config import load_config
-from pas.learn.agent import Agent, largest_divisor, resolve_device, validation_scores
+from pas.learn.agent import (Agent, configure_torch, largest_divisor, resolve_device,
+                             validation_scores)
 from pas.learn.checkpoints import load_checkpoint, save_checkpoint
 from pas.learn.models import build_model
 from pas.sim.envs import CrowdVectorEnv
@@ -129,8 +130,7 @@ def select(run: Path, episodes: int, seed_base: int, device: str = "cpu",
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    configure_torch(args.threads)
     t0 = time.perf_counter()
     result = select(Path(args.run), args.episodes, args.seed_base, args.device, args.dry_run)
     for r in result["candidates"]:

@@ -40,8 +40,8 @@ import numpy as np
 import torch
 
 from pas.config import Config, load_config, save_config
-from pas.learn.agent import (build_agent, largest_divisor, load_gt_vae_weights, resolve_device,
-                             resolve_path, validation_scores)
+from pas.learn.agent import (build_agent, configure_torch, largest_divisor, load_gt_vae_weights,
+                             resolve_device, resolve_path, validation_scores)
 from pas.learn.checkpoints import (PROGRESS_FIELDS, ProgressLog, RunCheckpoints,
                                    load_checkpoint, prepare_out_dir, rng_state, set_rng_state)
 from pas.learn.ppo import RolloutStorage, annealed_lr
@@ -235,8 +235,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
     prepare_out_dir(out)
     torch.manual_seed(tc.seed)
     np.random.seed(tc.seed)
-    if tc.torch_threads:
-        torch.set_num_threads(tc.torch_threads)
+    configure_torch(tc.torch_threads)
     device = resolve_device(tc.device)
     agent = build_agent(cfg, device="cpu", load_gt_vae=False)
     model = agent.model
