@@ -58,3 +58,28 @@ def test_config_files_apply_in_order_like_pas_train():
     cfg = load_config(args.config, cli_overrides(args))
     assert cfg.env.grid.size == 50 and cfg.env.scenario.kinematics == "unicycle"
     assert cfg.pretrain.epochs == 3 and cfg.pretrain.patience == 5
+
+
+def test_resume_goes_on_exactly(tmp_path):
+    """Two epochs, a resume from latest.pt to four: the weights, the best epoch and the losses
+    of an uninterrupted four-epoch run."""
+    from pas.learn.checkpoints import load_checkpoint
+    whole, out = _fit(tmp_path / "whole", epochs=4, patience=0)
+    _fit(tmp_path / "part", epochs=2, patience=0)
+    latest = load_checkpoint(tmp_path / "part" / "latest.pt")
+    assert latest["epoch"] == 2 and latest["stopped"] == "max epochs"
+    torch.manual_seed(123)  # the resumed run must not depend on the global RNG it starts with
+    pc = replace(load_config([], []).pretrain, batch_size=16, epochs=4, patience=0)
+    model = GTVAE((4, 4, 8, 4), 16, grid_size=50)
+    data = {"train": _data(64), "val": _data(32)}
+    res = fit_vae(model, data, pc, torch.device("cpu"), tmp_path / "part",
+                  torch.Generator().manual_seed(0), resume=dict(latest, stopped=""))
+    assert res["epochs_run"] == 4 and res["best_epoch"] == out["best_epoch"]
+    assert res["val"] == out["val"] and res["best_val_loss"] == out["best_val_loss"]
+    for k, v in whole.state_dict().items():
+        assert torch.equal(v, model.state_dict()[k]), k
+    # a finished run resumed does nothing more
+    done = load_checkpoint(tmp_path / "part" / "latest.pt")
+    again = fit_vae(GTVAE((4, 4, 8, 4), 16, grid_size=50), data, pc, torch.device("cpu"),
+                    tmp_path / "part", torch.Generator().manual_seed(0), resume=done)
+    assert again["epochs_run"] == 4 and again["best_val_loss"] == out["best_val_loss"]

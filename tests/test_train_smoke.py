@@ -55,6 +55,21 @@ def test_pretrain_cli_writes_checkpoint_pictures_and_metrics(gt_vae):
         assert (gt_vae / name).is_file(), name
     ckpt = torch.load(gt_vae / "gt_vae.pt", weights_only=True)
     assert ckpt["channels"] == [4, 4, 8, 8, 4] and ckpt["epoch"] == 1
+    assert (gt_vae / "latest.pt").is_file()
+
+
+def test_pretrain_resume_refuses_another_config(gt_vae, tmp_path):
+    import shutil
+    out = tmp_path / "copy"
+    shutil.copytree(gt_vae, out)
+    args = ["--config", "configs/gt_vae.yaml", "--out", str(out), "--set", *TINY,
+            "pretrain.train_episodes=2", "pretrain.val_episodes=1", "pretrain.test_episodes=1"]
+    r = _run("pas.pretrain", *args, "--epochs", "2", "--resume")
+    assert r.returncode != 0 and "differs from this config" in r.stderr, r.stderr[-2000:]
+    r = _run("pas.pretrain", *args, "--epochs", "1", "--resume")  # finished: nothing more
+    assert r.returncode == 0 and "resuming" in r.stdout and "1 epochs" in r.stdout, r.stdout
+    r = _run("pas.pretrain", *args, "--out", str(tmp_path / "none"), "--resume")
+    assert r.returncode != 0 and "nothing to go on from" in r.stderr
 
 
 def test_train_pas_vae_then_resume(gt_vae, tmp_path):

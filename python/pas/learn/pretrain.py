@@ -10,7 +10,8 @@
 2. Train the GT-VAE on single frames with the ELBO (summed squared error / batch + kl_coef * KL),
    Adam (lr 1e-3, weight decay 1e-5), batch 16, shuffled, last partial batch dropped (upstream).
 3. After every epoch: validation loss (eval mode: BatchNorm running statistics, latent mean),
-   TensorBoard scalars (losses, training frames/s); when it is the best so far ``gt_vae.pt``
+   TensorBoard scalars (losses, training frames/s), ``latest.pt`` (everything ``--resume``
+   needs to go on exactly); when it is the best so far ``gt_vae.pt``
    (written atomically) and ``reconstructions.png`` (rows of input | reconstruction). With
    ``pretrain.patience`` the run stops once the validation loss is flat. At the end: test loss
    of the best weights, ``metrics.json`` (with the collection's and the training's frames/s),
@@ -50,6 +51,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--epochs", type=int, help="override pretrain.epochs")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="override train.device")
+    p.add_argument("--resume", action="store_true",
+                   help="go on from OUT/latest.pt (written after every epoch) with the same "
+                        "config: the same epochs, losses and weights as an uninterrupted run")
     p.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
                    help="config overrides (repeatable), e.g. pretrain.epochs=20")
     return p.parse_args(argv)
@@ -167,20 +171,25 @@ def cli_overrides(args: argparse.Namespace) -> list[str]:
     return overrides
 
 
-def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generator) -> dict:
+def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generator,
+            resume: dict | None = None) -> dict:
     """The epochs of ELBO training on data["train"], validated on data["val"] after each.
 
     ``gt_vae.pt`` and ``reconstructions.png`` follow the best validation loss; with
     ``pc.patience`` the run stops after that many epochs without a relative improvement of
-    ``pc.min_delta``. Returns the last epoch's train and val losses, the best (its weights in
-    ``best_state``), the epochs run, why it stopped and the training frames per second."""
+    ``pc.min_delta``. After every epoch ``latest.pt`` holds what an exact resume needs (weights,
+    optimiser, RNG states, the best so far); `resume` is such a checkpoint. Returns the last
+    epoch's train and val losses, the best (its weights in ``best_state``), the epochs run, why
+    it stopped and the training frames per second."""
+    from pas.learn.checkpoints import rng_state, save_checkpoint, set_rng_state
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
     # fused: one kernel for the whole step, not a loop over the parameters (CPU and CUDA)
     optimizer = torch.optim.Adam(model.parameters(), lr=pc.learning_rate,
                                  weight_decay=pc.weight_decay, fused=True)
-    writer = SummaryWriter(str(out / "tb"))
+    start = int(resume["epoch"]) if resume else 0
+    writer = SummaryWriter(str(out / "tb"), purge_step=start + 1 if resume else None)
     # the uint8 frames go to the device once (60k 50 x 50 frames: 150 MB), not batch by batch
     train = data["train"].to(device)
     steps_per_epoch = len(train) // pc.batch_size  # drop_last, as upstream
@@ -188,8 +197,21 @@ def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generato
         raise PasError(f"{len(train)} training frames < batch {pc.batch_size}")
     best = {"best_val_loss": math.inf, "best_epoch": 0, "best_state": None}
     stale, stopped, train_s = 0, "max epochs", 0.0
-    bar = tqdm(range(pc.epochs), unit="epoch", dynamic_ncols=True,
+    run = val = None
+    if resume:
+        model.load_state_dict(resume["model"])
+        optimizer.load_state_dict(resume["optimizer"])
+        set_rng_state(resume["rng"], gen)
+        best = {"best_val_loss": resume["best_val_loss"], "best_epoch": resume["best_epoch"],
+                "best_state": resume["best_state"]}
+        stale, train_s = int(resume["stale"]), float(resume["train_s"])
+        run, val, stopped = resume["run"], resume["val"], resume["stopped"] or stopped
+        fps = steps_per_epoch * pc.batch_size * start / max(train_s, 1e-9)
+    finished = bool(resume and resume["stopped"])
+    bar = tqdm(range(start, pc.epochs if not finished else start), unit="epoch",
+               dynamic_ncols=True, initial=start, total=pc.epochs,
                mininterval=0.1 if sys.stderr.isatty() else 10.0)
+    epoch = start - 1
     for epoch in bar:
         t_epoch = time.perf_counter()
         model.train()
@@ -224,12 +246,20 @@ def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generato
             save_reconstructions(model, data["val"], out / "reconstructions.png", device)
         bar.set_postfix(train=f"{run['loss']:.1f}", val=f"{val['loss']:.1f}",
                         fps=f"{fps:.0f}", refresh=False)
-        if pc.patience and stale >= pc.patience:
+        done = bool(pc.patience and stale >= pc.patience)
+        if done:
             stopped = f"validation loss flat for {pc.patience} epochs"
+        save_checkpoint(out / "latest.pt", {
+            "model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch + 1,
+            "rng": rng_state(gen), "best_val_loss": best["best_val_loss"],
+            "best_epoch": best["best_epoch"], "best_state": best["best_state"], "stale": stale,
+            "train_s": train_s, "run": run, "val": val,
+            "stopped": stopped if done or epoch + 1 == pc.epochs else ""})
+        if done:
             break
     bar.close()
     writer.close()
-    return {"final_train": run, "val": val, **best, "epochs_run": epoch + 1,
+    return {"final_train": run, "val": val, **best, "epochs_run": max(epoch + 1, start),
             "stopped": stopped, "train_s": train_s, "train_frames_per_s": fps}
 
 
@@ -238,6 +268,18 @@ def main(argv=None) -> int:
     cfg = load_config(args.config, cli_overrides(args))
     pc = cfg.pretrain
     out = Path(args.out)
+    resume = None
+    if args.resume:
+        from pas.config import config_hash
+        from pas.learn.checkpoints import load_checkpoint
+        if not (out / "latest.pt").is_file():
+            raise PasError(f"--resume: no {out / 'latest.pt'} (nothing to go on from)")
+        made = load_config([out / "config.yaml"])
+        if config_hash(made) != config_hash(cfg):
+            raise PasError(f"--resume: {out / 'config.yaml'} differs from this config; resume "
+                           f"with the same --config/--set, or use another --out")
+        resume = load_checkpoint(out / "latest.pt", "cpu")
+        print(f"pas.pretrain: resuming {out} after epoch {resume['epoch']}")
     device = prepare_run(cfg, out, "pas.pretrain")
 
     t0 = time.perf_counter()
@@ -252,13 +294,15 @@ def main(argv=None) -> int:
 
     model = GTVAE(cfg.model.channels, cfg.model.latent_dim,
                   grid_size=cfg.env.grid.size).to(device)
-    result = fit_vae(model, data, pc, device, out, torch.Generator().manual_seed(cfg.train.seed))
+    result = fit_vae(model, data, pc, device, out, torch.Generator().manual_seed(cfg.train.seed),
+                     resume)
     model.load_state_dict(result.pop("best_state"))
     test = evaluate_vae(model, data["test"], pc.kl_coef, device)
     metrics = {"epochs": result["epochs_run"], "max_epochs": pc.epochs,
                "frames": {k: len(v) for k, v in data.items()}, **result, "test": test,
                "collect_s": collect_s, "collect_frames_per_s": frames / max(collect_s, 1e-9),
-               "wall_time_s": time.perf_counter() - t0}
+               "wall_time_s": time.perf_counter() - t0,
+               "resumed_after_epoch": int(resume["epoch"]) if resume else None}
     atomic_write_bytes(out / "metrics.json", json.dumps(metrics, indent=2).encode())
     val = result["val"]
     print(f"pas.pretrain: {result['epochs_run']} epochs ({result['stopped']}), best val loss "
