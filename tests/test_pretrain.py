@@ -83,3 +83,24 @@ def test_resume_goes_on_exactly(tmp_path):
     again = fit_vae(GTVAE((4, 4, 8, 4), 16, grid_size=50), data, pc, torch.device("cpu"),
                     tmp_path / "part", torch.Generator().manual_seed(0), resume=done)
     assert again["epochs_run"] == 4 and again["best_val_loss"] == out["best_val_loss"]
+
+
+def test_reconstruction_is_scores_blank_and_perfect_decodes():
+    from pas.learn.pretrain import reconstruction_is
+
+    class Echo(torch.nn.Module):  # a perfect decoder: the frame itself
+        def forward(self, x):
+            return x, None, None
+
+    class Blank(torch.nn.Module):  # everything free
+        def forward(self, x):
+            return torch.zeros_like(x), None, None
+
+    frames = _data(10)
+    good = reconstruction_is(Echo(), frames, torch.device("cpu"))
+    assert good["is_occupied_free"] == 0.0 and good["blank_share"] == 0.0
+    bad = reconstruction_is(Blank(), frames, torch.device("cpu"))
+    from pas.eval.metrics import image_similarity
+    empty = image_similarity(torch.zeros(50, 50).numpy(), frames[0, 0].numpy())["occupied"]
+    assert bad["is_occupied"] == float(empty) > 0
+    assert bad["blank_share"] == 1.0 and bad["frames"] == 10

@@ -214,8 +214,8 @@ def format_markdown(t: dict, out_name: str) -> str:
         L.append("| " + " | ".join(cells) + " |")
     occ = [r for r in rows if any(_finite(v) for v in r["is_est_occupied_free"]["values"])]
     L.append("\n## Occlusion inference\n")
-    L.append("Image similarity (IS, lower is better; 400 when exactly one of the two maps is "
-             "empty) of the raw observation O_t and of the decoded estimate against G_t on every "
+    L.append("Image similarity (IS, lower is better; a term is 2 (H + W), 200 on the 50 x 50 "
+             "grid, when exactly one of the two maps has no cell of its class) of the raw observation O_t and of the decoded estimate against G_t on every "
              "5th step of the test episodes; the occluded-person recall: of the humans in G_t "
              "that O_t does not show, the share the estimate marks occupied, and the estimate's "
              "occupied area that is free in G_t (definitions: `docs/evaluation.md`). Mean ± SE "

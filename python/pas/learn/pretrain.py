@@ -15,7 +15,8 @@
    (written atomically) and ``reconstructions.png`` (rows of input | reconstruction). With
    ``pretrain.patience`` the run stops once the validation loss is flat. At the end: test loss
    of the best weights, ``metrics.json`` (with the collection's and the training's frames/s),
-   the resolved ``config.yaml``.
+   the resolved ``config.yaml``; ``metrics.json`` also has the image similarity of the test
+   reconstructions (``test.reconstruction``; a finished run given ``--resume`` scores again).
 
 ``gt_vae.pt`` (a dict: model state, channels, latent_dim, grid_size, epoch, val_loss) is what
 ``ppo.gt_vae`` points the VAE methods at; the channels must match the policy config's.
@@ -102,6 +103,34 @@ def evaluate_vae(model: GTVAE, frames: torch.Tensor, kl_coef: float, device,
         for k, v in (("loss", loss), ("rec", rec), ("kl", kl)):
             tot[k] += float(v) * len(x)
     return {k: v / len(frames) for k, v in tot.items()}
+
+
+@torch.no_grad()
+def reconstruction_is(model: GTVAE, frames: torch.Tensor, device,
+                      thresholds: tuple[float, float] = (0.4, 0.6), batch_size: int = 256) -> dict:
+    """The image similarity (``pas.eval.metrics``) of the reconstructions of `frames` (uint8
+    codes of G_t) against the frames themselves, in eval mode (latent mean): mean and standard
+    error over frames of the occupied, free and occupied + free terms, and the share of frames
+    whose reconstruction has no occupied cell while the frame has one (a blank decode)."""
+    from pas.eval.metrics import OCCUPIED, classify, image_similarity
+    model.eval()
+    terms: dict[str, list] = {"occupied": [], "free": [], "occupied_free": []}
+    blank = 0
+    for i in range(0, len(frames), batch_size):
+        g = frames[i:i + batch_size, 0].numpy()
+        recon = model(frames[i:i + batch_size].to(device).float() * 0.5)[0][:, 0].cpu().numpy()
+        sim = image_similarity(recon, g, thresholds=thresholds)
+        for k in terms:
+            terms[k].append(sim[k])
+        has = (g == OCCUPIED).any(axis=(1, 2))
+        shows = (classify(recon, thresholds) == OCCUPIED).any(axis=(1, 2))
+        blank += int(np.sum(has & ~shows))
+    out: dict = {"frames": int(len(frames)), "blank_share": blank / max(len(frames), 1)}
+    for k, parts in terms.items():
+        v = np.concatenate(parts)
+        out[f"is_{k}"] = float(v.mean())
+        out[f"is_{k}_se"] = float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else math.nan
+    return out
 
 
 def save_grid_rows(columns: list[torch.Tensor], titles: list[str], path: Path) -> None:
@@ -298,6 +327,8 @@ def main(argv=None) -> int:
                      resume)
     model.load_state_dict(result.pop("best_state"))
     test = evaluate_vae(model, data["test"], pc.kl_coef, device)
+    test["reconstruction"] = reconstruction_is(model, data["test"], device,
+                                               tuple(cfg.eval.is_thresholds))
     metrics = {"epochs": result["epochs_run"], "max_epochs": pc.epochs,
                "frames": {k: len(v) for k, v in data.items()}, **result, "test": test,
                "collect_s": collect_s, "collect_frames_per_s": frames / max(collect_s, 1e-9),
