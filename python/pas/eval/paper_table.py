@@ -94,8 +94,18 @@ def row_summary(name: str, runs: list[dict]) -> dict:
     run = [float(s.get("wall_time_s") or 0) for s in sw]
     rec["train_minutes"] = [t / 60 for t in train]
     rec["run_minutes"] = [t / 60 for t in run]
-    rec["checkpoints"] = [s.get("checkpoint") for s in sw]
+    rec["checkpoints"] = [_tested_checkpoint(s) for s in sw]
     return rec
+
+
+def _tested_checkpoint(sw: dict) -> str | None:
+    """The checkpoint a learned run was tested with: the selection's winner (its step) when the
+    run was selected, else the file."""
+    try:
+        sel = json.loads((Path(sw["dir"]) / "train" / "selection.json").read_text())
+        return f"step {int(sel['winner']['global_step']):,} (selected)"
+    except (OSError, ValueError, KeyError, TypeError):
+        return sw.get("checkpoint")
 
 
 def _successes(result: dict) -> dict[int, bool]:
