@@ -323,8 +323,7 @@ class RecallAccumulator:
         return self._acc.steps
 
     def summary(self, prefix: str = "occluded_") -> dict[str, float]:
-        ep = {k: np.asarray(self._acc._episodes[k]) for k in self.KEYS}
-        frames = np.asarray(self._acc._episode_counts, np.float64)
+        ep, frames = self._acc.episode_totals()
         recall, recall_se = ratio_se(ep["found"], ep["occluded"])
         per_frame, per_frame_se = ratio_se(ep["occluded"], frames)
         area, area_se = ratio_se(ep["false_occupied"] * self.cell_area, frames)
@@ -367,11 +366,16 @@ class ISAccumulator:
     def steps(self) -> int:
         return int(sum(self._episode_counts))
 
+    def episode_totals(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """({key: per-episode sums}, per-episode step counts) of the kept episodes."""
+        return ({k: np.asarray(self._episodes[k], np.float64) for k in self.keys},
+                np.asarray(self._episode_counts, np.float64))
+
     def summary(self, prefix: str = "is_") -> dict[str, float]:
         out: dict[str, float] = {}
-        counts = np.asarray(self._episode_counts, np.float64)
+        sums, counts = self.episode_totals()
         for k in self.keys:
-            mean, se = ratio_se(np.asarray(self._episodes[k]), counts)
+            mean, se = ratio_se(sums[k], counts)
             out[f"{prefix}{k}"] = mean
             out[f"{prefix}{k}_se"] = se
         out[f"{prefix}steps"] = self.steps

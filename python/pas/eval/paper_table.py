@@ -39,6 +39,7 @@ from typing import Sequence
 
 from pas.config import METHODS, read_yaml
 from pas.eval.report import _finite, _mean_se, _png, load_results, plot_curves
+from pas.eval.table import _failed_seeds
 from pas.util import PasError, atomic_write_bytes
 
 __all__ = ["row_summary", "sign_test", "build_table", "write_table", "main"]
@@ -112,7 +113,7 @@ def _successes(result: dict) -> dict[int, bool]:
     if "collision_seeds" not in result or "seed_base" not in result:
         raise PasError(f"{result.get('sweep', {}).get('dir', '?')}: no per-episode seeds in "
                        f"the result (collision_seeds, seed_base)")
-    failed = set(result["collision_seeds"]) | set(result.get("timeout_seeds", []))
+    failed = _failed_seeds(result)
     base, n = int(result["seed_base"]), int(result["episodes"])
     return {s: s not in failed for s in range(base, base + n)}
 
