@@ -94,6 +94,21 @@ with rosbag.Bag(sys.argv[2], "w") as out:
         out.write(topic, msg, t)
 """
 
+# Copies the bag with every PoseArray moved to 1 us after the scan of its stamp (a detector that
+# answers after its scan, as DR-SPAAM does), the rest unchanged.
+DETECTIONS_LATE = """
+import sys, rosbag, rospy
+msgs = list(rosbag.Bag(sys.argv[1]).read_messages())
+scan_time = {m.header.stamp: t for topic, m, t in msgs if topic.lstrip("/") == "scan"}
+moved = 0
+with rosbag.Bag(sys.argv[2], "w") as out:
+    for topic, m, t in msgs:
+        if topic.lstrip("/") == "dr_spaam_detections" and m.header.stamp in scan_time:
+            t, moved = scan_time[m.header.stamp] + rospy.Duration(0, 1000), moved + 1
+        out.write(topic, m, t)
+print(moved)
+"""
+
 
 def _recorder_subscribed(master: str) -> bool:
     """Whether the recorder is subscribed to every driver input (ROS master API)."""
@@ -227,3 +242,19 @@ def test_dropped_scan_changes_the_stream(recorded):
     assert mismatch(live, [st.obs for st in full]) == ""
     why = mismatch(live, [st.obs for st in steps])
     assert why.startswith("observation 3:") and "utime" in why, why
+
+
+def test_detections_after_their_scan_change_nothing(recorded):
+    """The bag with every PoseArray arriving just after its scan gives the live stream: a due scan
+    waits for the detections of its stamp (else it would paint the previous scan's people)."""
+    live, _, bag, model, tmp = recorded
+    late = tmp / "late.bag"
+    r = subprocess.run([ROS_PYTHON, "-c", DETECTIONS_LATE, str(bag), str(late)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert int(r.stdout) >= len(live), "fewer PoseArrays moved than observations"
+    out = tmp / "late_out"
+    out.mkdir()
+    args = driver_arguments(model, DEFAULT_PARAMS, [f"person_radius={PERSON_RADIUS}"])
+    steps, _ = rebuild_observations(late, out, PKG / "pas_replay", args)
+    assert mismatch(live, [st.obs for st in steps]) == ""

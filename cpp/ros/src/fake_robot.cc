@@ -210,8 +210,8 @@ void FakeRobot::publish_state(const ros::Time& stamp, bool with_scan) {
   sc.ranges = env_.scan();
   for (float& r : sc.ranges)
     if (r < sc.range_min) r = -std::numeric_limits<float>::infinity();  // REP-117: too close
-  // Detections first: the driver uses the newest PoseArray when the scan comes, and these carry
-  // the scan's stamp (a real detector's would come after its scan: one scan late).
+  // The detections carry the scan's stamp, as DR-SPAAM's do (a real detector's come after their
+  // scan; the driver waits for them, at most 50 ms).
   if (p_.publish_detections) publish_detections(sc.header);
   scan_pub_.publish(sc);
 }

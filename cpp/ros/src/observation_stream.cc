@@ -55,7 +55,7 @@ void ObservationStream::on_odom(const nav_msgs::Odometry::ConstPtr& msg, const N
     return;  // not fresh: the odometry watchdog will stop the robot
   odom_ = *msg;
   last_odom_ = now.steady;
-  if (pending_ && pending_ready()) send_pending(now);
+  if (pending_ && pending_ready(now)) send_pending(now);
 }
 
 void ObservationStream::on_tf(const tf2_msgs::TFMessage& msg, bool is_static,
@@ -72,13 +72,14 @@ void ObservationStream::on_tf(const tf2_msgs::TFMessage& msg, bool is_static,
       ROS_WARN_THROTTLE(5.0, "pas_driver: TF from %s rejected: %s", authority.c_str(), e.what());
     }
   }
-  if (pending_ && pending_ready()) send_pending(now);
+  if (pending_ && pending_ready(now)) send_pending(now);
 }
 
 void ObservationStream::on_detections(const geometry_msgs::PoseArray::ConstPtr& msg,
                                       const Now& now) {
-  detections_ = msg;
-  detections_time_ = now.steady;
+  detections_.push_back({msg, now.steady});
+  if (detections_.size() > kDetectionsKept) detections_.pop_front();
+  if (pending_ && pending_ready(now)) send_pending(now);
 }
 
 void ObservationStream::on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg,
@@ -153,10 +154,11 @@ void ObservationStream::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg, con
   next_obs_due_ = ros::Time(next_obs_due_.isZero() || t - due > p_.time_step ? t + p_.time_step
                                                                             : due + p_.time_step);
   pending_ = PendingScan{msg, std::move(s), now.steady};
-  // The observation is of the scan's instant: wait for the odometry (velocity) and the TF
-  // (pose) of its stamp, which may arrive just after the scan, at most kScanWait (then the
-  // newest are used). Which of them came first then does not change the observation.
-  if (pending_ready()) send_pending(now);
+  // The observation is of the scan's instant: wait for the odometry (velocity), the TF (pose)
+  // and the detections (people) of its stamp, which may arrive just after the scan, at most
+  // kScanWait (then the newest are used). Which of them came first then does not change the
+  // observation.
+  if (pending_ready(now)) send_pending(now);
 }
 
 void ObservationStream::on_tick(const std::optional<Pose2>& base, const Now& now) {
@@ -169,10 +171,32 @@ void ObservationStream::on_tick(const std::optional<Pose2>& base, const Now& now
   if (pending_ && now.steady - pending_->receipt > kScanWait) send_pending(now);
 }
 
-bool ObservationStream::pending_ready() const {
+bool ObservationStream::pending_ready(const Now& now) const {
   const ros::Time& t = pending_->msg->header.stamp;
-  return odom_.header.stamp >= t && tf_.canTransform(p_.map_frame, p_.base_frame, t) &&
+  // A detector that has gone quiet is not waited for (the built-in detector takes over).
+  const bool people_in = !detections_live(now) || detections_.back().msg->header.stamp >= t;
+  return odom_.header.stamp >= t && people_in &&
+         tf_.canTransform(p_.map_frame, p_.base_frame, t) &&
          tf_.canTransform(p_.map_frame, pending_->msg->header.frame_id, t);
+}
+
+bool ObservationStream::detections_live(const Now& now) const {
+  return !detections_.empty() && now.steady - detections_.back().receipt <= p_.detections_timeout;
+}
+
+const geometry_msgs::PoseArray* ObservationStream::detections_for(const ros::Time& stamp,
+                                                                  const Now& now) const {
+  const geometry_msgs::PoseArray* best = nullptr;
+  double best_gap = 0.0;
+  for (const Detections& d : detections_) {
+    if (now.steady - d.receipt > p_.detections_timeout) continue;
+    const double gap = std::abs((d.msg->header.stamp - stamp).toSec());
+    if (!best || gap < best_gap) {
+      best = d.msg.get();
+      best_gap = gap;
+    }
+  }
+  return best;
 }
 
 bool ObservationStream::reached_goal(const Pose2& base, double steady) {
@@ -206,13 +230,14 @@ void ObservationStream::send_observation(const sensor_msgs::LaserScan& scan, con
                                          const Pose2& laser, const ScanData& data,
                                          double scan_receipt, const Now& now) {
   resample_scan(data, p_.laser, 0.0, beams_.data());
-  // People: fresh PoseArray detections in the map frame, else the built-in detector.
+  // People: the fresh PoseArray nearest the scan's stamp, in the map frame, else the built-in
+  // detector.
   std::vector<pas::Circle> people;
-  if (detections_ && now.steady - detections_time_ <= p_.detections_timeout) {
-    const auto df = lookup(detections_->header.frame_id, detections_->header.stamp);
+  if (const geometry_msgs::PoseArray* det = detections_for(scan.header.stamp, now)) {
+    const auto df = lookup(det->header.frame_id, det->header.stamp);
     if (df) {
       const double c = std::cos(df->yaw), s = std::sin(df->yaw);
-      for (const auto& ps : detections_->poses) {
+      for (const auto& ps : det->poses) {
         const double x = ps.position.x, y = ps.position.y;
         if (!std::isfinite(x) || !std::isfinite(y) || std::hypot(x, y) > 50.0) continue;
         people.push_back({pas::Vec2(df->x + c * x - s * y, df->y + s * x + c * y),

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <optional>
 #include <string>
@@ -97,7 +98,12 @@ class ObservationStream {
   // every scan and timer tick, not only at observations: at 2 m/s the robot moves 0.5 m per
   // 0.25 s time step and would pass through the tolerance between two observations.
   bool reached_goal(const Pose2& base, double steady);
-  bool pending_ready() const;  // the odometry and TF of the pending scan's stamp are in
+  // The odometry, the TF and (while detections come) a PoseArray of the pending scan's stamp
+  // or later are in.
+  bool pending_ready(const Now& now) const;
+  bool detections_live(const Now& now) const;  // a PoseArray came within detections_timeout
+  // The fresh PoseArray whose stamp is nearest `stamp` (the earlier on a tie); nullptr if none.
+  const geometry_msgs::PoseArray* detections_for(const ros::Time& stamp, const Now& now) const;
   void send_pending(const Now& now);
   void send_observation(const sensor_msgs::LaserScan& scan, const Pose2& base, const Pose2& laser,
                         const ScanData& data, double scan_receipt, const Now& now);
@@ -127,8 +133,13 @@ class ObservationStream {
   double pose_yaw_ = 0.0;
   nav_msgs::Odometry odom_;
   std::optional<PendingScan> pending_;
-  geometry_msgs::PoseArray::ConstPtr detections_;
-  double detections_time_ = -1e9;
+  // The newest PoseArrays with their receipt times [s, steady clock], oldest first.
+  struct Detections {
+    geometry_msgs::PoseArray::ConstPtr msg;
+    double receipt;
+  };
+  std::deque<Detections> detections_;
+  static constexpr std::size_t kDetectionsKept = 16;
   std::uint64_t bad_scans_ = 0, bad_goals_ = 0;
 };
 
