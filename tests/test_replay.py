@@ -15,7 +15,8 @@ sends and every command pas.infer answers, until the robot has reached the goal.
 - the animation has one frame per observation.
 
 Negative control: the same bag with the scan of one observation removed gives another stream,
-and the comparison says where. Every process is stopped by PID (process group) in a finally
+and the comparison says where. Order control: the same bag with every PoseArray moved to just
+after its scan gives the live stream (a due scan waits for its detections). Every process is stopped by PID (process group) in a finally
 block.
 """
 
