@@ -213,3 +213,35 @@ def test_host_arrays_reach_the_device_unchanged():
         codes[:] = 0  # the pinned staging copy was taken before the array changed
         assert on_gpu.device.type == "cuda"
         assert np.array_equal(on_gpu.cpu().numpy(), expected)
+
+
+@pytest.mark.parametrize("rl_trains_encoder", [True, False])
+def test_rl_trains_the_vae_encoder_only_when_asked(rl_trains_encoder):
+    # With the PaS and KL weights at 0 the RL losses are the encoder's only teacher: it moves
+    # when their gradient reaches it and stays put when the policy takes its latent as given
+    # (ppo.rl_trains_encoder false), while the heads learn either way.
+    torch.manual_seed(0)
+    cfg = load_config(["configs/pas_vae.yaml"], [
+        *TINY, "ppo.pas_coef=0", "ppo.kl_coef=0", "ppo.gt_vae=",
+        f"ppo.rl_trains_encoder={str(rl_trains_encoder).lower()}"])
+    model = build_agent(cfg, load_gt_vae=False).model
+    device = torch.device("cpu")
+    storage = new_storage(cfg, model, device)
+    RolloutCollector(cfg, device).collect(model, storage)
+    compute_advantages(model, storage, cfg.ppo)
+    optimizer, groups = make_optimizer(model, cfg.ppo)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    PPOUpdate(model, optimizer, groups, cfg.ppo, torch.Generator().manual_seed(0),
+              NonFiniteGuard()).run(storage)
+    after = model.state_dict()
+    conv = [k for k in before if k.startswith("encoder.") and k.endswith("weight")]
+    assert conv and any(not torch.equal(before[k], after[k]) for k in conv) == rl_trains_encoder
+    assert not torch.equal(before["action_mean.weight"], after["action_mean.weight"])
+
+
+def test_a_cnn_encoder_without_the_rl_gradient_is_refused(tmp_path):
+    from pas.learn.train import train
+    from pas.util import PasError
+    cfg = load_config(["configs/obs_fe.yaml"], [*TINY, "ppo.rl_trains_encoder=false"])
+    with pytest.raises(PasError, match="rl_trains_encoder"):
+        train(cfg, tmp_path / "run")

@@ -202,6 +202,9 @@ class PPOConfig:
                          "1/180 matches upstream's mean-then-divide-by-batch", lo=0)
     kl_coef: float = _f(0.00025, "weight of the PaS encoder's KL term", lo=0)
     est_coef: float = _f(0.0, "weight of the estimation loss ||G_t - decode(z_O)||^2", lo=0)
+    rl_trains_encoder: bool = _f(True, "the RL losses' gradient reaches the VAE encoder (paper); "
+                                 "false: only the PaS, KL and estimation losses train it and the "
+                                 "policy learns on its latent as given")
     encoder_epochs: int = _f(0, "PPO epochs per update that re-run the grid encoder, so the RL "
                              "and auxiliary losses train it; the other epochs reuse the latents "
                              "drawn while acting (encoder untouched, ~4x cheaper on CPU); "

@@ -101,6 +101,9 @@ def install_gt_vae(cfg: Config, model, out: Path) -> Config:
     """Loads the frozen GT-VAE of a VAE method and copies it into the run folder, so that the
     run refers to it relatively (``ppo.gt_vae: gt_vae.pt``)."""
     if model.gt_vae is None:
+        if not cfg.ppo.rl_trains_encoder:
+            raise PasError(f"ppo.rl_trains_encoder false: method {cfg.method}'s CNN encoder "
+                           f"would learn from nothing (only VAE encoders have PaS losses)")
         return cfg
     if not cfg.ppo.gt_vae:
         raise PasError(f"method {cfg.method} needs ppo.gt_vae (a checkpoint of "

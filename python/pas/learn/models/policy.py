@@ -190,7 +190,7 @@ class RecurrentActorCritic(nn.Module):
     def evaluate(self, grid: torch.Tensor, state: torch.Tensor, hidden0: torch.Tensor,
                  episode_start: torch.Tensor, actions: torch.Tensor,
                  noise: Optional[torch.Tensor] = None,
-                 latents: Optional[torch.Tensor] = None) -> dict:
+                 latents: Optional[torch.Tensor] = None, detach_latent: bool = False) -> dict:
         """Re-runs whole sequences for the PPO loss.
 
         grid (T, B, C, H, W), state (T, B, S), hidden0 (B, H) the hidden state before step 0,
@@ -198,6 +198,8 @@ class RecurrentActorCritic(nn.Module):
         actions (T, B, 2), noise (T, B, L) the latent noise drawn while acting (VAE encoders).
         latents (T, B, L): the latents used while acting; given, the encoder is skipped (no RL
         gradient reaches it) and z, mu, logvar come back as None.
+        detach_latent: the policy acts on z as given (no RL gradient reaches the encoder); z, mu
+        and logvar still come back with theirs for the auxiliary losses.
         Returns logprob, entropy, value (T, B), the action mean (T, B, 2) and z, mu, logvar
         (T*B, L) for the auxiliary losses.
         """
@@ -205,7 +207,7 @@ class RecurrentActorCritic(nn.Module):
         if latents is None:
             flat_noise = None if noise is None else noise.reshape(T * B, -1)
             z, mu, logvar, _ = self.latent(grid.reshape(T * B, *grid.shape[2:]), noise=flat_noise)
-            zs = z.view(T, B, -1)
+            zs = (z.detach() if detach_latent else z).view(T, B, -1)
         else:
             z = mu = logvar = None
             zs = latents
