@@ -286,7 +286,7 @@ def test_runs_are_submitted_seed_major():
 
 def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
     """configs/sweeps/table.yaml: ten rows; every learned row is quick_fast's schedule at 3e6
-    steps with its method's identity; the CrowdNav rows differ only in the robot's ORCA; the
+    steps with its method's identity (the VAE rows' encoders detached from the RL); the CrowdNav rows differ only in the robot's ORCA; the
     hash follows the GT-VAE's contents, not its path, and includes the selection."""
     import shutil
     from dataclasses import asdict
@@ -324,7 +324,8 @@ def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
     for s in learned:
         ppo, want = dict(s["config"]["ppo"]), asdict(fast.ppo)
         ppo.pop("gt_vae"), want.pop("gt_vae")
-        assert ppo == {**want, "total_steps": 3_000_000}, s["key"]
+        vae = s["method"] in ("pas-vae", "seq-gt-vae")  # the PaS losses alone train their encoder
+        assert ppo == {**want, "total_steps": 3_000_000, "rl_trains_encoder": not vae}, s["key"]
         assert s["config"]["model"]["channels"] == [8, 16, 32, 16], s["key"]
         assert s["config"]["train"]["async_collect"] is True
         assert s["select_episodes"] == 400

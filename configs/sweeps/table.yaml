@@ -7,9 +7,9 @@
 #   python -m pas.sweep --config configs/sweeps/table.yaml --out docs/results/paper_table/sweep \
 #       --num-cpus 2 [--rows pas-vae]
 #   python -m pas.paper_table docs/results/paper_table/sweep --out docs/results/paper_table.md
-# 3e6 env steps per learned run: the least the table asks for. One run takes about 35 minutes
-# here with both cores (training at ~2000 frames/s, validations, selection, the test), so the
-# 18 learned runs are about 10 hours; the sweep skips every finished run, so it can be run in
+# 3e6 env steps per learned run: the least the table asks for. One run takes about 45 minutes
+# here with both cores (training at ~1200 frames/s, validations, selection, the test), so the
+# 18 learned runs are about 13 hours; the sweep skips every finished run, so it can be run in
 # pieces (--rows) and picks up where it stopped.
 name: table
 seeds: [0, 1, 2]
@@ -67,9 +67,16 @@ methods:
     config: [configs/seq_gt_fe.yaml, configs/quick_fast.yaml]
     overrides:
       model: {encoder: cnn, grid_input: gt, sequence: true}
+  # The VAE rows' encoders learn from the PaS losses only (ppo.rl_trains_encoder false): trained
+  # jointly with the RL, as in the paper, the PaS-VAE latent of a 3e6-step run explained 0.6% of
+  # the GT latent's variance and its decoded estimate scored worse than O_t
+  # (docs/results/paper_table/README.md, "The PaS encoder's teacher").
   pas-vae:
     config: [configs/quick_fast.yaml]
+    overrides:
+      ppo: {rl_trains_encoder: false}
   seq-gt-vae:
     config: [configs/seq_gt_vae.yaml, configs/quick_fast.yaml]
     overrides:
       model: {encoder: vae, grid_input: gt, sequence: true}
+      ppo: {rl_trains_encoder: false}
