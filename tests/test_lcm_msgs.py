@@ -249,3 +249,16 @@ def test_hub_process_swaps_on_the_wire_and_reports_counts(tmp_path):
     assert got == [1, 0, 3, 2]
     last = (tmp_path / "hub.log").read_text().splitlines()[-1]
     assert "relayed 4 (T 4), dropped 0, swapped 2 (T 2)" in last, last
+
+
+def test_free_ports_are_distinct_bindable_and_outside_the_ephemeral_range():
+    import socket
+    from pas.deploy.lcm_tools import _ephemeral_low, free_port
+    ports = [free_port() for _ in range(50)]
+    assert len(set(ports)) == 50
+    low = _ephemeral_low()
+    if low > 11000:  # room below it: no outgoing connection can take these before a bind
+        assert all(10000 <= p < low for p in ports)
+    for p in ports[:5]:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", p))

@@ -139,13 +139,6 @@ def test_tiny_sweep_retry_skip_and_report(tmp_path, run_sweep):
     assert rc == 2 and "another config" in log, log
 
 
-def _free_port() -> int:
-    import socket
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 def test_sweep_joins_a_cluster_on_loopback(tmp_path, run_sweep):
     """The --address path: a one-node cluster (`ray start --head`) on 127.0.0.1, the ORCA rows."""
     pytest.importorskip("ray")
@@ -153,7 +146,8 @@ def test_sweep_joins_a_cluster_on_loopback(tmp_path, run_sweep):
     import tempfile
     import time
     ray_cli = shutil.which("ray") or str(Path(sys.executable).parent / "ray")
-    port = _free_port()
+    from pas.deploy.lcm_tools import free_port
+    port = free_port()
     temp = tempfile.mkdtemp(prefix="rpas", dir="/tmp")  # short: Ray's unix socket paths
     log = tmp_path / "head.log"
     with open(log, "wb") as fh:

@@ -70,10 +70,45 @@ def lcm_jar() -> Path:
     return jar
 
 
+_PORTS_GIVEN: set[int] = set()
+_PORT_RNG = random.Random()  # seeded by the OS: a test's random.seed does not repeat our ports
+
+
+def _ephemeral_low(default: int = 32768) -> int:
+    """The lowest port of the kernel's ephemeral range (where outgoing connections get theirs)."""
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
+            return int(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return default
+
+
 def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    """A TCP port of 127.0.0.1 that nothing is bound to, for a server started next.
+
+    Taken below the ephemeral range, so that no outgoing connection of another process (roscore's
+    XML-RPC, a Ray worker) can take it before the server binds it, and never the same twice in
+    one process (two servers asked for in a row get two ports). Falls back to a port the kernel
+    picks when the range leaves no room below it."""
+    low = _ephemeral_low()
+    for _ in range(200 if low > 11000 else 0):
+        port = _PORT_RNG.randrange(10000, low)
+        if port in _PORTS_GIVEN:
+            continue
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        _PORTS_GIVEN.add(port)
+        return port
+    while True:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        if port not in _PORTS_GIVEN:
+            _PORTS_GIVEN.add(port)
+            return port
 
 
 # ---- the tcpq hub -----------------------------------------------------------------------------
