@@ -280,8 +280,9 @@ def test_runs_are_submitted_seed_major():
 
 def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
     """configs/sweeps/table.yaml: ten rows; every learned row is quick_fast's schedule at 3e6
-    steps with its method's identity (the VAE rows' encoders detached from the RL); the CrowdNav rows differ only in the robot's ORCA; the
-    hash follows the GT-VAE's contents, not its path, and includes the selection."""
+    steps with its method's identity (the VAE rows' encoders detached from the RL); the CrowdNav
+    rows differ only in the robot's ORCA; the hash follows the GT-VAE's contents, not its path,
+    and includes the selection."""
     import shutil
     from dataclasses import asdict
     import torch

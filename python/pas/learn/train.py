@@ -101,9 +101,6 @@ def install_gt_vae(cfg: Config, model, out: Path) -> Config:
     """Loads the frozen GT-VAE of a VAE method and copies it into the run folder, so that the
     run refers to it relatively (``ppo.gt_vae: gt_vae.pt``)."""
     if model.gt_vae is None:
-        if not cfg.ppo.rl_trains_encoder:
-            raise PasError(f"ppo.rl_trains_encoder false: method {cfg.method}'s CNN encoder "
-                           f"would learn from nothing (only VAE encoders have PaS losses)")
         return cfg
     if not cfg.ppo.gt_vae:
         raise PasError(f"method {cfg.method} needs ppo.gt_vae (a checkpoint of "
@@ -242,6 +239,9 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
     device = resolve_device(tc.device)
     agent = build_agent(cfg, device="cpu", load_gt_vae=False)
     model = agent.model
+    if not model.is_gaussian and not ppo.rl_trains_encoder:
+        raise PasError(f"ppo.rl_trains_encoder false: method {cfg.method}'s CNN encoder would "
+                       f"learn from nothing (only VAE encoders have PaS losses)")
     if not resume:
         cfg = agent.config = install_gt_vae(cfg, model, out)
     save_config(cfg, out / "config.yaml")
