@@ -71,6 +71,7 @@ def lcm_jar() -> Path:
 
 
 _PORTS_GIVEN: set[int] = set()
+_FIRST_PORT = 20000  # above Ray's default worker ports, which end at 19999
 _PORT_RNG = random.Random()  # seeded by the OS: a test's random.seed does not repeat our ports
 
 
@@ -87,12 +88,12 @@ def free_port() -> int:
     """A TCP port of 127.0.0.1 that nothing is bound to, for a server started next.
 
     Taken below the ephemeral range, so that no outgoing connection of another process (roscore's
-    XML-RPC, a Ray worker) can take it before the server binds it, and never the same twice in
-    one process (two servers asked for in a row get two ports). Falls back to a port the kernel
-    picks when the range leaves no room below it."""
+    XML-RPC, a Ray worker) can take it before the server binds it, and above Ray's default worker
+    ports (10002-19999); never the same twice in one process (two servers asked for in a row get
+    two ports). Falls back to a port the kernel picks when the range leaves no room below it."""
     low = _ephemeral_low()
-    for _ in range(200 if low > 11000 else 0):
-        port = _PORT_RNG.randrange(10000, low)
+    for _ in range(200 if low > _FIRST_PORT + 1000 else 0):
+        port = _PORT_RNG.randrange(_FIRST_PORT, low)
         if port in _PORTS_GIVEN:
             continue
         with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:

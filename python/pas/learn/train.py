@@ -97,6 +97,13 @@ def run_config(args: argparse.Namespace) -> tuple[Config, bool]:
     return load_config(args.config, overrides), False
 
 
+def check_encoder_teachers(cfg: Config, model) -> None:
+    """Refuses ``ppo.rl_trains_encoder: false`` for a CNN encoder: nothing else would train it."""
+    if not model.is_gaussian and not cfg.ppo.rl_trains_encoder:
+        raise PasError(f"ppo.rl_trains_encoder false: method {cfg.method}'s CNN encoder would "
+                       f"learn from nothing (only VAE encoders have PaS losses)")
+
+
 def install_gt_vae(cfg: Config, model, out: Path) -> Config:
     """Loads the frozen GT-VAE of a VAE method and copies it into the run folder, so that the
     run refers to it relatively (``ppo.gt_vae: gt_vae.pt``)."""
@@ -239,9 +246,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
     device = resolve_device(tc.device)
     agent = build_agent(cfg, device="cpu", load_gt_vae=False)
     model = agent.model
-    if not model.is_gaussian and not ppo.rl_trains_encoder:
-        raise PasError(f"ppo.rl_trains_encoder false: method {cfg.method}'s CNN encoder would "
-                       f"learn from nothing (only VAE encoders have PaS losses)")
+    check_encoder_teachers(cfg, model)
     if not resume:
         cfg = agent.config = install_gt_vae(cfg, model, out)
     save_config(cfg, out / "config.yaml")
