@@ -48,11 +48,13 @@ def test_faults_with_analytic_grids_fail_at_start_up():
 def test_a_default_detector_leaves_the_config_hash_as_it_was():
     d = config_to_dict(Config())
     del d["env"]["detector"]  # the config as it was before the section existed
-    del d["ppo"]["rl_trains_encoder"]  # (and before that later field)
+    del d["ppo"]["rl_trains_encoder"]  # (and before that the later fields)
+    del d["model"]["rl_features"]
     before = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     assert config_hash(Config()) == before
     assert config_hash(load_config([], ["env.detector.latency_steps=1"])) != before
     assert config_hash(load_config([], ["ppo.rl_trains_encoder=false"])) != before
+    assert config_hash(load_config([], ["model.rl_features=true"])) != before
 
 
 def _detections_over(cfg, steps: int) -> list[np.ndarray]:

@@ -219,3 +219,18 @@ def test_goal_seeker_export(tmp_path):
     assert torch.equal(h, hidden)
     # facing the goal at rest: full dv towards it (clipped later), no turn
     assert float(action[0, 0]) > 0 and abs(float(action[0, 1])) < 1e-6
+
+
+def test_rl_features_model_exports_with_parity(tmp_path):
+    # model.rl_features: the scripted policy reads the RL's CNN beside the latent, as the agent.
+    from pas.learn.agent import build_agent
+
+    torch.manual_seed(0)
+    two = build_agent(load_config([], [*SMALL, "model.rl_features=true"]))
+    assert two.model.rl_encoder is not None
+    out = tmp_path / "policy.ts"
+    meta = E.export_policy(two, out, parity_steps=12)
+    assert meta["parity"]["max_abs_diff"] <= E.PARITY_TOL
+    d_act, d_hid, spread = eager_vs_scripted(
+        two, torch.jit.load(str(out)), E.record_observations(two.config, two, steps=12, seed=7))
+    assert d_act <= E.PARITY_TOL and d_hid <= E.PARITY_TOL and spread > 1e-3

@@ -304,7 +304,9 @@ def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
     specs = plans[0]
     assert [s["config_hash"] for s in specs] == [s["config_hash"] for s in plans[1]]
     rows = {s["row"]: s for s in specs}
-    assert len(rows) == 10 and len(specs) == 4 + 6 * 3
+    assert len(rows) == 11 and len(specs) == 4 + 7 * 3
+    assert rows["pas-vae-two-stream"]["config"]["model"]["rl_features"] is True
+    assert not rows["pas-vae"]["config"]["model"]["rl_features"]
     for name in ("gt-orca", "obs-orca"):
         plain, crowdnav = rows[name]["config"], rows[f"{name}-crowdnav"]["config"]
         assert (plain["robot_orca"]["safety_space"], plain["robot_orca"]["pref_speed"]) == (

@@ -245,3 +245,42 @@ def test_a_cnn_encoder_without_the_rl_gradient_is_refused(tmp_path):
     cfg = load_config(["configs/obs_fe.yaml"], [*TINY, "ppo.rl_trains_encoder=false"])
     with pytest.raises(PasError, match="rl_trains_encoder"):
         train(cfg, tmp_path / "run")
+
+
+def test_the_rl_features_cnn_learns_from_the_rl_beside_a_detached_latent():
+    # model.rl_features: the policy reads [c, z], c from a CNN of its own. With the latent
+    # detached and the PaS and KL weights at 0, the RL moves that CNN and leaves the VAE encoder
+    # alone; the epochs that skip the encoders (encoder_epochs 1) replay the stored [c, z], so
+    # their ratio is 1 before any step, as for the other models.
+    torch.manual_seed(0)
+    cfg = load_config(["configs/pas_vae.yaml"], [
+        *TINY, "ppo.pas_coef=0", "ppo.kl_coef=0", "ppo.gt_vae=", "ppo.rl_trains_encoder=false",
+        "model.rl_features=true", "ppo.encoder_epochs=1"])
+    model = build_agent(cfg, load_gt_vae=False).model
+    assert model.reads_dim == 2 * cfg.model.latent_dim
+    device = torch.device("cpu")
+    storage = new_storage(cfg, model, device)
+    RolloutCollector(cfg, device).collect(model, storage)
+    assert storage.latents.shape[-1] == model.reads_dim
+    for batch in storage.minibatches(2, torch.Generator().manual_seed(0)):
+        with torch.no_grad():
+            ev = model.evaluate(None, batch["state"], batch["hidden0"], batch["episode_start"],
+                                batch["actions"], latents=batch["latents"])
+        assert torch.allclose(ev["logprob"], batch["logprobs"], atol=1e-4)
+    compute_advantages(model, storage, cfg.ppo)
+    optimizer, groups = make_optimizer(model, cfg.ppo)
+    assert len(groups) == 3  # the VAE encoder, the RL's CNN, the rest: clipped apart
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    PPOUpdate(model, optimizer, groups, cfg.ppo, torch.Generator().manual_seed(0),
+              NonFiniteGuard()).run(storage)
+    after = model.state_dict()
+    moved = {k for k in before if k.endswith("weight") and not torch.equal(before[k], after[k])}
+    assert not any(k.startswith("encoder.") for k in moved)
+    assert any(k.startswith("rl_encoder.trunk") for k in moved)
+
+
+def test_rl_features_are_refused_for_a_cnn_encoder():
+    from pas.config import ConfigError
+    cfg = load_config(["configs/obs_fe.yaml"], [*TINY, "model.rl_features=true"])
+    with pytest.raises(ConfigError, match="rl_features"):
+        build_agent(cfg)

@@ -75,6 +75,16 @@ methods:
     config: [configs/quick_fast.yaml]
     overrides:
       ppo: {rl_trains_encoder: false}
+  # The same detached latent (so the same estimate), with the policy also reading the stack
+  # through a CNN of its own that only the RL trains (model.rl_features): the detached pas-vae
+  # seed 0 stayed near 80% validation success while the joint one reached 90%
+  # (docs/results/paper_table/README.md, "Two streams").
+  pas-vae-two-stream:
+    method: pas-vae
+    config: [configs/quick_fast.yaml]
+    overrides:
+      model: {rl_features: true}
+      ppo: {rl_trains_encoder: false}
   seq-gt-vae:
     config: [configs/seq_gt_vae.yaml, configs/quick_fast.yaml]
     overrides:

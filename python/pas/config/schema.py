@@ -173,6 +173,10 @@ class ModelConfig:
     rnn_hidden: int = _f(128, "GRU hidden size", lo=1)
     actor_hidden: int = _f(128, "actor MLP width", lo=1)
     critic_hidden: tuple = _f((128, 32), "critic MLP widths")
+    rl_features: bool = _f(False, "the policy also reads the same grids through a CNN of its own "
+                           "(the FE methods' encoder) that only the RL losses train, beside the "
+                           "VAE latent; with ppo.rl_trains_encoder false the latent stays the "
+                           "PaS estimate's and the CNN carries what the RL needs (VAE encoders)")
 
 
 @dataclass

@@ -150,7 +150,7 @@ def run_learning(quick: bool = False, repeats: int = 5) -> dict:
         starts = torch.zeros(T, B)
         starts[T // 3, 0] = starts[2 * T // 3, 2] = 1.0  # two episode starts, as in a rollout
         actions, noise = torch.randn(T, B, 2), torch.randn(T, B, m.latent_dim)
-        latents = torch.randn(T, B, m.latent_dim)
+        latents = torch.randn(T, B, m.reads_dim)
         mb = grids[:, :B]
 
         def act():

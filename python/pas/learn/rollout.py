@@ -108,7 +108,7 @@ class RolloutCollector:
         storage.actions[step].copy_(acted["action"])
         storage.logprobs[step].copy_(acted["logprob"])
         storage.values[step].copy_(acted["value"])
-        storage.latents[step].copy_(acted["z"])
+        storage.latents[step].copy_(acted["x"])
         if self.gaussian:
             storage.noise[step].copy_(acted["noise"])
         return acted["action"].cpu().numpy()

@@ -125,6 +125,7 @@ def new_storage(cfg: Config, model, device: torch.device) -> RolloutStorage:
     vae = model.gt_vae is not None
     return RolloutStorage(cfg.ppo.num_steps, cfg.ppo.num_envs, (model.in_channels, size, size),
                           model.state_dim, model.rnn_hidden, latent_dim=model.latent_dim,
+                          reads_dim=model.reads_dim,
                           gaussian=vae, gt_shape=(1, size, size) if vae else None,
                           grid_dtype=torch.uint8 if cfg.env.grid_dtype == "uint8"
                           else torch.float16, device=device)

@@ -54,16 +54,17 @@ class NonFiniteGuard:
 def make_optimizer(model, ppo: PPOConfig) -> tuple[torch.optim.Optimizer, list[list]]:
     """Adam over every trained parameter, and the groups clipped apart: one global norm
     (upstream); when the encoder runs in only some epochs (``encoder_epochs > 0``) it is clipped
-    apart from the rest, so its large auxiliary gradients do not scale the policy's down."""
+    apart from the rest, so its large auxiliary gradients do not scale the policy's down (the RL's
+    own CNN of ``model.rl_features`` is a third group)."""
     trained = model.policy_parameters()
     # fused: one kernel for the whole Adam step instead of a loop over the parameters (measured
     # here: 0.5 ms against 2.4 ms per step, a quarter of a GRU-only minibatch step on a CPU)
     optimizer = torch.optim.Adam(trained, lr=ppo.learning_rate, eps=ppo.adam_eps, fused=True)
     if ppo.encoder_epochs == 0:
         return optimizer, [trained]
-    encoder = {id(param) for param in model.encoder.parameters()}
-    return optimizer, [list(model.encoder.parameters()),
-                       [param for param in trained if id(param) not in encoder]]
+    encoders = [list(e.parameters()) for e in (model.encoder, model.rl_encoder) if e is not None]
+    inside = {id(param) for group in encoders for param in group}
+    return optimizer, [*encoders, [param for param in trained if id(param) not in inside]]
 
 
 def _phase(timer, name: str):

@@ -65,9 +65,15 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
         else:
             encoder = CNNFeatureExtractor(c_in, m.channels, m.latent_dim, grid_size=size)
             gt_vae = None
+        rl_encoder = None
+        if m.rl_features:
+            if m.encoder != "vae":
+                raise ConfigError(f"model.rl_features: method {cfg.method} reads its grids "
+                                  f"through a CNN already; it is for the VAE encoders")
+            rl_encoder = CNNFeatureExtractor(c_in, m.channels, m.latent_dim, grid_size=size)
     except ValueError as e:  # the geometry rule of pas.learn.models.vae
         raise ConfigError(f"env.grid.size {size}, model.channels {list(m.channels)}: {e}") from None
     return RecurrentActorCritic(encoder, state_dim(cfg), state_embed=m.state_embed,
                                 rnn_input=m.rnn_input, rnn_hidden=m.rnn_hidden,
                                 actor_hidden=m.actor_hidden, critic_hidden=m.critic_hidden,
-                                gt_vae=gt_vae)
+                                gt_vae=gt_vae, rl_encoder=rl_encoder)

@@ -7,6 +7,10 @@
     critic  f -> Linear 128, Tanh, Linear 32, Tanh -> Linear 1
     actions ~ N(mean, exp(log_std)^2), log_std a state-independent parameter (init 0), no squashing
 
+With ``rl_encoder`` (``model.rl_features``) the policy reads [c, z] instead of z: c (N, 128) the
+same grids through a CNN of its own that only the RL losses train, beside the VAE latent. The
+policy's input x (``reads``) is what the rollout stores for the epochs that skip the encoders.
+
 154,325 parameters outside the encoder with the upstream sizes. Orthogonal init (gain sqrt 2, zero
 bias) everywhere as upstream, the action mean with gain 1; the GRU gets orthogonal weights and
 zero biases.
@@ -50,21 +54,25 @@ class RecurrentActorCritic(nn.Module):
 
     encoder: a ``PaSEncoder`` or ``CNNFeatureExtractor`` (``is_gaussian`` tells which).
     gt_vae: the frozen GT-VAE for the PaS target and the decoded estimate (VAE methods), or None.
+    rl_encoder: a ``CNNFeatureExtractor`` of the same input whose features the policy reads
+        beside z (``model.rl_features``), or None.
     """
 
     def __init__(self, encoder: nn.Module, state_dim: int, *, state_embed: int = 16,
                  rnn_input: int = 64, rnn_hidden: int = 128, actor_hidden: int = 128,
                  critic_hidden=(128, 32), init_log_std: float = 0.0,
-                 gt_vae: Optional[GTVAE] = None):
+                 gt_vae: Optional[GTVAE] = None, rl_encoder: Optional[nn.Module] = None):
         super().__init__()
         self.encoder = encoder
+        self.rl_encoder = rl_encoder
         self.is_gaussian = bool(encoder.is_gaussian)
         self.in_channels = int(encoder.in_channels)
         self.latent_dim = int(encoder.latent_dim)
+        self.reads_dim = self.latent_dim + (0 if rl_encoder is None else int(rl_encoder.latent_dim))
         self.state_dim = int(state_dim)
         self.rnn_hidden = int(rnn_hidden)
         self.state_embed = init_orthogonal(nn.Linear(state_dim, state_embed))
-        self.rnn_in = init_orthogonal(nn.Linear(state_embed + self.latent_dim, rnn_input))
+        self.rnn_in = init_orthogonal(nn.Linear(state_embed + self.reads_dim, rnn_input))
         self.gru = nn.GRU(rnn_input, rnn_hidden)
         for name, p in self.gru.named_parameters():
             if "weight" in name:
@@ -97,19 +105,22 @@ class RecurrentActorCritic(nn.Module):
 
     @torch.no_grad()
     def refresh_norm_stats(self, grids: torch.Tensor, reset: bool = False) -> None:
-        """Updates the encoder's BatchNorm running statistics from `grids` (M, C, H, W).
+        """Updates the encoders' BatchNorm running statistics from `grids` (M, C, H, W).
 
         reset: forget the old statistics and take exactly those of this batch (start of training).
         """
-        bns = [m for m in self.encoder.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
+        encoders = [e for e in (self.encoder, self.rl_encoder) if e is not None]
+        bns = [m for e in encoders for m in e.modules()
+               if isinstance(m, nn.modules.batchnorm._BatchNorm)]
         saved = [m.momentum for m in bns]
         for m in bns:
             if reset:
                 m.reset_running_stats()
                 m.momentum = None  # cumulative average: this batch's statistics
-        self.encoder.train()
-        self.encoder(grids)
-        self.encoder.eval()
+        for e in encoders:
+            e.train()
+            e(grids)
+            e.eval()
         for m, mom in zip(bns, saved):
             m.momentum = mom
 
@@ -125,9 +136,18 @@ class RecurrentActorCritic(nn.Module):
             noise = torch.randn_like(mu)
         return mu + torch.exp(0.5 * logvar) * noise, mu, logvar, noise
 
+    def reads(self, grid: torch.Tensor, z: torch.Tensor, detach_latent: bool = False):
+        """The policy's input x for grids (M, C, H, W) and their latent z (M, L): z, or [c, z]
+        with the RL's own CNN features c. detach_latent: no RL gradient reaches z's encoder."""
+        z = z.detach() if detach_latent else z
+        if self.rl_encoder is None:
+            return z
+        return torch.cat([self.rl_encoder(grid)[0], z], dim=1)
+
     def core(self, z: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
              episode_start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """One step: z (B, L), state (B, S), hidden (B, H), episode_start (B,) -> (f, hidden)."""
+        """One step: x (B, reads_dim) the policy's input (``reads``), state (B, S), hidden
+        (B, H), episode_start (B,) -> (f, hidden)."""
         x = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=1)))
         h = hidden * (1.0 - episode_start).unsqueeze(1)
         out, h = self.gru(x.unsqueeze(0), h.unsqueeze(0))
@@ -135,7 +155,7 @@ class RecurrentActorCritic(nn.Module):
 
     def sequence_features(self, z: torch.Tensor, state: torch.Tensor, hidden0: torch.Tensor,
                           episode_start: torch.Tensor) -> torch.Tensor:
-        """``core`` over whole sequences: z (T, B, L), state (T, B, S) -> f (T, B, H).
+        """``core`` over whole sequences: x (T, B, reads_dim), state (T, B, S) -> f (T, B, H).
 
         The same function as calling ``core`` once per step, computed faster: the layers before
         and after the GRU run on all T x B frames at once, and the GRU runs over each stretch
@@ -169,9 +189,11 @@ class RecurrentActorCritic(nn.Module):
 
     def step(self, grid: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
              episode_start: torch.Tensor, deterministic: bool = False) -> dict:
-        """One acting step for a batch of envs. Returns action, logprob, value, hidden, noise."""
+        """One acting step for a batch of envs. Returns action, logprob, value, hidden, noise,
+        the latent mean mu and sample z, and x, the policy's input."""
         z, mu, logvar, noise = self.latent(grid, deterministic=deterministic)
-        f, h = self.core(z, state, hidden, episode_start)
+        x = self.reads(grid, z)
+        f, h = self.core(x, state, hidden, episode_start)
         mean, value = self.heads(f)
         if deterministic:
             action = mean
@@ -179,12 +201,12 @@ class RecurrentActorCritic(nn.Module):
             action = self.distribution(mean).sample()
         logprob = self.distribution(mean).log_prob(action).sum(-1)
         return {"action": action, "logprob": logprob, "value": value, "hidden": h,
-                "noise": noise, "mu": mu, "z": z}
+                "noise": noise, "mu": mu, "z": z, "x": x}
 
     def value(self, grid, state, hidden, episode_start, noise=None) -> torch.Tensor:
         """V for one batch of observations (truncation bootstrap)."""
         z, _, _, _ = self.latent(grid, noise=noise)
-        f, _ = self.core(z, state, hidden, episode_start)
+        f, _ = self.core(self.reads(grid, z), state, hidden, episode_start)
         return self.critic_value(f)
 
     def evaluate(self, grid: torch.Tensor, state: torch.Tensor, hidden0: torch.Tensor,
@@ -196,8 +218,8 @@ class RecurrentActorCritic(nn.Module):
         grid (T, B, C, H, W), state (T, B, S), hidden0 (B, H) the hidden state before step 0,
         episode_start (T, B) 1 where step t begins an episode (hidden reset before it),
         actions (T, B, 2), noise (T, B, L) the latent noise drawn while acting (VAE encoders).
-        latents (T, B, L): the latents used while acting; given, the encoder is skipped (no RL
-        gradient reaches it) and z, mu, logvar come back as None.
+        latents (T, B, reads_dim): the policy's inputs x while acting; given, the encoders are
+        skipped (no RL gradient reaches them) and z, mu, logvar come back as None.
         detach_latent: the policy acts on z as given (no RL gradient reaches the encoder); z, mu
         and logvar still come back with theirs for the auxiliary losses.
         Returns logprob, entropy, value (T, B), the action mean (T, B, 2) and z, mu, logvar
@@ -206,8 +228,9 @@ class RecurrentActorCritic(nn.Module):
         T, B = state.shape[:2]
         if latents is None:
             flat_noise = None if noise is None else noise.reshape(T * B, -1)
-            z, mu, logvar, _ = self.latent(grid.reshape(T * B, *grid.shape[2:]), noise=flat_noise)
-            zs = (z.detach() if detach_latent else z).view(T, B, -1)
+            flat = grid.reshape(T * B, *grid.shape[2:])
+            z, mu, logvar, _ = self.latent(flat, noise=flat_noise)
+            zs = self.reads(flat, z, detach_latent).view(T, B, -1)
         else:
             z = mu = logvar = None
             zs = latents
@@ -246,6 +269,7 @@ class OnRobotPolicy(nn.Module):
         super().__init__()
         self.in_channels = model.in_channels
         self.encoder = model.encoder
+        self.rl_encoder = model.rl_encoder
         self.state_embed = model.state_embed
         self.rnn_in = model.rnn_in
         self.gru = model.gru
@@ -259,6 +283,8 @@ class OnRobotPolicy(nn.Module):
         c = self.in_channels
         x = grid[:, grid.shape[1] - c:]
         z = self.encoder(x)[0]
+        if self.rl_encoder is not None:
+            z = torch.cat([self.rl_encoder(x)[0], z], dim=1)
         u = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=1)))
         out, h = self.gru(u.unsqueeze(0), hidden.unsqueeze(0))
         action = self.action_mean(self.actor(self.rnn_out(out[0])))

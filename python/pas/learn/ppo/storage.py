@@ -44,12 +44,13 @@ class RolloutStorage:
     """Preallocated rollout tensors on `device`.
 
     grid_shape: (C, H, W) of the encoder input; gt_shape: (1, H, W) when the estimation loss
-    needs G_t, else None; latent_dim: size of the stored latent noise and PaS target (0 for CNN
-    encoders).
+    needs G_t, else None; latent_dim: size of the stored latent noise and PaS target;
+    reads_dim: size of the stored policy inputs (the model's ``reads_dim``, 0: none).
     """
 
     def __init__(self, num_steps: int, num_envs: int, grid_shape, state_dim: int,
                  rnn_hidden: int, latent_dim: int = 0, gaussian: bool = False, gt_shape=None,
+                 reads_dim: int = 0,
                  grid_dtype: torch.dtype = torch.uint8, device: str | torch.device = "cpu"):
         T, N = num_steps, num_envs
         z = dict(device=device)
@@ -66,7 +67,8 @@ class RolloutStorage:
         self.dones = torch.zeros((T, N), **z)
         self.truncated = torch.zeros((T, N), **z)
         self.final_values = torch.zeros((T, N), **z)
-        self.latents = torch.zeros((T, N, latent_dim), **z) if latent_dim else None  # z acted on
+        # the policy's inputs acted on (z, or [c, z] with model.rl_features)
+        self.latents = torch.zeros((T, N, reads_dim), **z) if reads_dim else None
         self.noise = torch.zeros((T, N, latent_dim), **z) if gaussian else None
         self.gt_latent = torch.zeros((T, N, latent_dim), **z) if gaussian else None
         self.advantages = torch.zeros((T, N), **z)
