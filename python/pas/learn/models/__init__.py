@@ -58,6 +58,9 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
     m = cfg.model
     c_in = input_channels(cfg)
     size = cfg.env.grid.size
+    if m.rl_features and m.encoder != "vae":
+        raise ConfigError(f"model.rl_features: method {cfg.method} reads its grids through a CNN "
+                          f"already; it is for the VAE encoders")
     try:
         if m.encoder == "vae":
             encoder = PaSEncoder(c_in, m.channels, m.latent_dim, grid_size=size)
@@ -67,9 +70,6 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
             gt_vae = None
         rl_encoder = None
         if m.rl_features:
-            if m.encoder != "vae":
-                raise ConfigError(f"model.rl_features: method {cfg.method} reads its grids "
-                                  f"through a CNN already; it is for the VAE encoders")
             rl_encoder = CNNFeatureExtractor(c_in, m.channels, m.latent_dim, grid_size=size)
     except ValueError as e:  # the geometry rule of pas.learn.models.vae
         raise ConfigError(f"env.grid.size {size}, model.channels {list(m.channels)}: {e}") from None
