@@ -105,9 +105,9 @@ def test_chain_plays_the_core_episodes(tmp_path):
     print(f"success rate over {len(chain)} episodes: chain {rate['chain']:.2f}, "
           f"core {rate['core']:.2f}")
     assert len(chain) == EPISODES
-    # The same episode: where both reach the goal, they take about as long (seed 1000: 51 and 50
-    # steps here). Outcomes can differ where the robot grazes a human (seed 1001: the core's
-    # robot collides at step 53, the chain's passes and arrives at step 51).
+    # The same episode: where both reach the goal, they take about as long (seed 1000: 69 steps
+    # in both here). Outcomes can differ where the robot grazes a human (seed 1001: the core's
+    # robot collides at step 55, the chain's passes and arrives at step 77).
     both = [s for s in chain if chain[s][0] == core[s][0] == "success"]
     assert both, "\n".join(rows)
     assert all(abs(chain[s][1] - core[s][1]) <= 3 for s in both), "\n".join(rows)

@@ -1,14 +1,16 @@
 """pas.paper_table on a hand-made sweep folder: medians, means and SEs over seeds, the paired
-sign test episode by episode, the files beside --out, and work in progress left out."""
+t-test and sign test episode by episode, the files beside --out, and work in progress left out."""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
+import statistics
 
 import pytest
 
+from pas.eval.paper_table import REFERENCE as REF
 from pas.eval.paper_table import build_table, main, sign_test
 
 BASE, N = 1000, 10
@@ -42,18 +44,17 @@ def sweep(tmp_path):
     # pas-vae fails on 1000 (all seeds), 1001 (seed 0 only), 1002 (seeds 0 and 1)
     fails = {0: [1000, 1001, 1002], 1: [1000, 1002], 2: [1000]}
     for seed, f in fails.items():
-        _write(root, "pas-vae", seed, _result("pas-vae", seed, f, True,
-                                              is_est_occupied_free=20.0 + seed,
-                                              is_est_occupied_free_se=1.0,
-                                              occluded_recall=0.5, occluded_recall_se=0.1))
+        _write(root, REF, seed, _result(REF, seed, f, True, is_est_occupied_free=20.0 + seed,
+                                        is_est_occupied_free_se=1.0, occluded_recall=0.5,
+                                        occluded_recall_se=0.1))
     # obs-orca (one deterministic run) fails on 1000, 1001, 1003, 1004
     _write(root, "obs-orca", 0, _result("obs-orca", 0, [1000, 1001, 1003, 1004], False),
            orca=(0.15, 2.0))
     _write(root, "obs-orca-crowdnav", 0, _result("obs-orca-crowdnav", 0, [1005], False),
            orca=(0.0, 1.0))
-    (root / "pas-vae" / "seed_3").mkdir()  # work in progress: no result.json
+    (root / REF / "seed_3").mkdir()  # work in progress: no result.json
     (root / "sweep.json").write_text(json.dumps({"runs": [
-        {"row": "pas-vae", "seed": s} for s in range(4)] + [
+        {"row": REF, "seed": s} for s in range(4)] + [
         {"row": "obs-orca", "seed": 0}, {"row": "obs-orca-crowdnav", "seed": 0}]}))
     return root
 
@@ -61,8 +62,8 @@ def sweep(tmp_path):
 def test_medians_means_and_sign_tests(sweep):
     t = build_table(sweep)
     rows = {r["row"]: r for r in t["rows"]}
-    assert list(rows) == ["obs-orca", "obs-orca-crowdnav", "pas-vae"]
-    pv = rows["pas-vae"]
+    assert list(rows) == ["obs-orca", "obs-orca-crowdnav", REF]
+    pv = rows[REF]
     assert pv["seeds"] == [0, 1, 2]
     assert pv["success_rate"]["values"] == pytest.approx([0.7, 0.8, 0.9])
     assert pv["success_rate"]["median"] == pytest.approx(0.8)
@@ -73,19 +74,28 @@ def test_medians_means_and_sign_tests(sweep):
     assert math.isnan(rows["obs-orca"]["success_rate"]["se"])  # one run: no SE
     assert rows["obs-orca"]["settings"].startswith("today's")
     assert rows["obs-orca-crowdnav"]["settings"].startswith("CrowdNav's")
-    assert t["missing"] == ["pas-vae/seed_3"]
+    assert t["missing"] == [f"{REF}/seed_3"]
     # Episode shares of pas-vae's seeds: 1000: 0, 1001: 2/3, 1002: 1/3, the others 1; obs-orca:
     # 0 on 1000, 1001, 1003 and 1004, else 1. pas-vae is higher on 1001, 1003 and 1004, lower
     # on 1002, level on the other six.
     s = t["sign_tests"]["obs-orca"]
     assert (s["a_better"], s["b_better"], s["ties"]) == (3, 1, 6)
-    from scipy.stats import binomtest
-    assert s["p"] == pytest.approx(binomtest(3, 4, 0.5).pvalue)
+    assert s["seeds"] == [3, 1] and s["p"] is None  # no sign test with 3 seeds against 1
+    d = [0, 2 / 3, -2 / 3, 1, 1, 0, 0, 0, 0, 0]
+    from scipy.stats import binomtest, ttest_1samp
+    assert s["diff"] == pytest.approx(0.2)  # 80% against 60%
+    assert s["diff_se"] == pytest.approx(statistics.stdev(d) / math.sqrt(10))
+    assert s["t_p"] == pytest.approx(ttest_1samp(d, 0.0).pvalue)
+    # one run against one run: the sign test on the episodes where exactly one succeeds
+    one = sign_test([_result(REF, 0, [1000, 1001, 1002], True)],
+                    [_result("obs-orca", 0, [1000, 1001, 1003, 1004], False)])
+    assert (one["a_better"], one["b_better"]) == (2, 1)
+    assert one["p"] == pytest.approx(binomtest(2, 3, 0.5).pvalue)
 
 
 def test_sign_test_refuses_other_episodes():
     from pas.util import PasError
-    a = [_result("pas-vae", 0, [], True)]
+    a = [_result(REF, 0, [], True)]
     b = [dict(_result("obs-orca", 0, [], False), seed_base=2000)]
     with pytest.raises(PasError, match="same episodes"):
         sign_test(a, b)
@@ -95,14 +105,15 @@ def test_command_writes_every_file(sweep, tmp_path, capsys):
     out = tmp_path / "docs" / "paper_table.md"
     assert main([str(sweep), "--out", str(out)]) == 0
     md = out.read_text()
-    assert "| pas-vae | 3 | 80.0 | 80.0 ± 5.8 |" in md
+    assert f"| {REF} (the table's PaS-VAE" in md  # the row says what it is
+    assert "| 3 | 80.0 | 80.0 ± 5.8 |" in md
     assert "obs-orca (today's robot ORCA: safety 0.15 m, 2.0 m/s)" in md
-    assert "Not finished yet (1 of 6 planned runs):** pas-vae/seed_3" in md
-    assert "| obs-orca | 10 | 3 | 1 | 6 |" in md
+    assert f"Not finished yet (1 of 6 planned runs):** {REF}/seed_3" in md
+    assert "| obs-orca | 10 | 3 vs 1 | +20.0 ± 16.6 |" in md and "| 3 | 1 | 6 | – |" in md
     with open(out.with_suffix(".csv"), newline="") as fh:
         rows = {r["row"]: r for r in csv.DictReader(fh)}
-    assert float(rows["pas-vae"]["success_rate_median"]) == pytest.approx(0.8)
-    assert rows["pas-vae"]["train_minutes_median"] == "20.0"
+    assert float(rows[REF]["success_rate_median"]) == pytest.approx(0.8)
+    assert rows[REF]["train_minutes_median"] == "20.0"
     data = json.loads(out.with_suffix(".json").read_text())
     assert data["finished_runs"] == 5 and data["sign_tests"]["obs-orca"]["a_better"] == 3
     for name in ("paper_table_success.png",):

@@ -1,4 +1,4 @@
-"""The committed quick policy (docs/results/pas_vae) loads from a clean clone and replays its
+"""The shipped policy (docs/results/pas_vae) loads from a clean clone and replays its
 recorded test episodes: same outcome and length per seed as its committed episodes.csv."""
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ def _rows(path: Path) -> dict[int, dict]:
 
 def test_shipped_policy_replays_its_recorded_test_episodes(tmp_path):
     recorded = _rows(SHIPPED / "episodes.csv")
-    episodes = 12  # seeds 1000..1011: eleven successes and one collision (1001)
+    episodes = 12  # seeds 1000..1011: nine successes, collisions in 1001, 1008 and 1010
     out = tmp_path / "replay.json"
     env = dict(os.environ, PYTHONPATH=str(Path(pas.__file__).resolve().parents[1]))
     r = subprocess.run([sys.executable, "-m", "pas.evaluate", "--checkpoint", str(SHIPPED),

@@ -85,8 +85,11 @@ methods:
     overrides:
       model: {rl_features: true}
       ppo: {rl_trains_encoder: false}
+  # The oracle with the PaS-VAE row's two streams: the frozen GT-VAE latent of G_t beside a CNN
+  # of the policy's own over the same ground-truth stack, so that it differs from the table's
+  # PaS-VAE (pas-vae-two-stream) only in what it sees.
   seq-gt-vae:
     config: [configs/seq_gt_vae.yaml, configs/quick_fast.yaml]
     overrides:
-      model: {encoder: vae, grid_input: gt, sequence: true}
+      model: {encoder: vae, grid_input: gt, sequence: true, rl_features: true}
       ppo: {rl_trains_encoder: false}

@@ -10,7 +10,7 @@ never counted) and writes, beside ``--out``:
     success, collision and timeout rate, discomfort, navigation time and path length; the image
     similarity (IS) of the raw O_t and of the decoded estimate, the occluded-person recall and
     the estimate's false-occupied area (docs/evaluation.md); the training time per run; the
-    per-seed values; and the paired sign tests of PaS-VAE against every other row.
+    per-seed values; and the paired tests of PaS-VAE against every other row.
 ``paper_table.csv`` / ``paper_table.json``
     the same numbers, per row (CSV) and per row and seed (JSON).
 ``paper_table_success.png``
@@ -18,11 +18,17 @@ never counted) and writes, beside ``--out``:
 ``paper_table_curves.png``
     validation success against env steps, every seed of every learned row.
 
-The paired sign test, row A against row B on the same test seeds: for every test episode, the
-share of A's seeds that succeed on it and the share of B's; the episodes where the two differ
-are counted for A (A's share higher) or B, and the two-sided sign test (exact binomial,
-p = 0.5) is taken on those counts. With one run per row this is the usual paired sign test on
-the episodes where exactly one of the two succeeds.
+The paired tests, row A against row B on the same test seeds: for every test episode, the share
+of A's seeds that succeed on it and the share of B's, and their difference d. The mean of d over
+the episodes is the difference of the two rows' mean success rates; the paired t-test (two-sided,
+on d over the independent episodes) asks whether it is zero, whatever the two rows' numbers of
+seeds. The episodes where d is not zero are also counted for A (d > 0) or B, and the two-sided
+sign test (exact binomial, p = 0.5) is taken on those counts, but only where the two rows have
+as many seeds: with 3 seeds against one deterministic run, a row that succeeds as often scores
+"lower" on every episode where one of its seeds fails and the run does not, so the sign of d is
+not even under the null and the sign test would find differences that are not there. With one
+run per row it is the usual paired sign test on the episodes where exactly one of the two
+succeeds.
 """
 
 from __future__ import annotations
@@ -44,7 +50,13 @@ from pas.util import PasError, atomic_write_bytes
 
 __all__ = ["row_summary", "sign_test", "build_table", "write_table", "main"]
 
-REFERENCE = "pas-vae"  # the row every other one is tested against
+# The row every other one is tested against: the table's PaS-VAE, the detached PaS latent read
+# beside a CNN of the policy's own (docs/results/paper_table/README.md, "Two streams").
+REFERENCE = "pas-vae-two-stream"
+# What a row is, where its name alone does not say it (the ORCA rows say their settings).
+ROW_NOTES = {"pas-vae-two-stream": "the table's PaS-VAE: PaS latent + the policy's own CNN",
+             "pas-vae": "the PaS latent alone",
+             "seq-gt-vae": "GT-VAE latent + the policy's own CNN"}
 
 # (key, label, scale, decimals)
 OUTCOMES = (("success_rate", "success [%]", 100, 1),
@@ -119,23 +131,23 @@ def _successes(result: dict) -> dict[int, bool]:
 
 
 def sign_test(a_runs: list[dict], b_runs: list[dict]) -> dict:
-    """Paired sign test of two rows on the same test episodes (see the module docstring)."""
-    from scipy.stats import binomtest
+    """Paired t-test and sign test of two rows on the same test episodes (module docstring)."""
+    from scipy.stats import binomtest, ttest_1samp
     a = [_successes(r) for r in a_runs]
     b = [_successes(r) for r in b_runs]
     seeds = set(a[0])
     if any(set(x) != seeds for x in a + b):
         raise PasError("the two rows were not tested on the same episodes: no paired test")
-    better = worse = 0
-    for s in sorted(seeds):
-        pa = sum(x[s] for x in a) / len(a)
-        pb = sum(x[s] for x in b) / len(b)
-        better += pa > pb
-        worse += pa < pb
+    d = [sum(x[s] for x in a) / len(a) - sum(x[s] for x in b) / len(b) for s in sorted(seeds)]
+    better, worse = sum(v > 0 for v in d), sum(v < 0 for v in d)
     n = better + worse
-    p = binomtest(better, n, 0.5).pvalue if n else 1.0
-    return {"episodes": len(seeds), "a_better": better, "b_better": worse,
-            "ties": len(seeds) - n, "p": float(p)}
+    p = (binomtest(better, n, 0.5).pvalue if n else 1.0) if len(a) == len(b) else None
+    mean = statistics.fmean(d)
+    se = statistics.stdev(d) / math.sqrt(len(d)) if len(d) > 1 else math.nan
+    t_p = 1.0 if not any(d) else float(ttest_1samp(d, 0.0).pvalue) if se > 0 else 0.0
+    return {"episodes": len(seeds), "seeds": [len(a), len(b)], "diff": mean, "diff_se": se,
+            "t_p": t_p, "a_better": better, "b_better": worse, "ties": len(seeds) - n,
+            "p": None if p is None else float(p)}
 
 
 def build_table(sweep_dir: Path) -> dict:
@@ -183,7 +195,8 @@ def _median_mean(m: dict, scale: float, dec: int) -> tuple[str, str]:
 
 
 def _label(rec: dict) -> str:
-    return rec["row"] + (f" ({rec['settings']})" if rec["settings"] else "")
+    note = rec["settings"] or ROW_NOTES.get(rec["row"], "")
+    return rec["row"] + (f" ({note})" if note else "")
 
 
 def format_markdown(t: dict, out_name: str) -> str:
@@ -241,15 +254,23 @@ def format_markdown(t: dict, out_name: str) -> str:
     else:
         L.append("No row with a decoded estimate has finished yet.")
     if t["sign_tests"]:
-        L.append(f"\n## Paired sign tests: {REFERENCE} against every other row\n")
-        L.append("On each test episode, the share of each row's seeds that succeed; *better* "
-                 f"counts the episodes where {REFERENCE}'s share is higher, *worse* where it is "
-                 "lower; two-sided exact sign test on those.\n")
-        L.append(f"| {REFERENCE} vs | episodes | better | worse | ties | p |")
-        L.append("|---|---:|---:|---:|---:|---:|")
+        L.append(f"\n## Paired tests: {REFERENCE} against every other row\n")
+        L.append("On each test episode, the share of each row's seeds that succeed, and d, "
+                 f"{REFERENCE}'s share minus the other's. *difference*: the mean of d (the "
+                 "difference of the mean success rates) ± its SE over the episodes, with the "
+                 "two-sided paired t-test on d. *better* / *worse*: the episodes where d > 0 / "
+                 "d < 0, with the two-sided exact sign test on those counts where both rows have "
+                 "as many seeds (with unequal numbers the sign of d is not even under the null: "
+                 "a row as good as a single run scores lower wherever one of its seeds fails "
+                 "alone).\n")
+        L.append(f"| {REFERENCE} vs | episodes | seeds | difference [points] | t-test p | "
+                 "better | worse | ties | sign test p |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for n, s in t["sign_tests"].items():
-            L.append(f"| {n} | {s['episodes']} | {s['a_better']} | {s['b_better']} | "
-                     f"{s['ties']} | {s['p']:.3g} |")
+            sp = "–" if s["p"] is None else f"{s['p']:.3g}"
+            L.append(f"| {n} | {s['episodes']} | {s['seeds'][0]} vs {s['seeds'][1]} | "
+                     f"{100 * s['diff']:+.1f} ± {100 * s['diff_se']:.1f} | {s['t_p']:.3g} | "
+                     f"{s['a_better']} | {s['b_better']} | {s['ties']} | {sp} |")
     L.append("\n## Every seed\n")
     head = ["row", "seed"] + [label for _, label, *_ in OUTCOMES + OTHERS] + [
         "IS estimate occ.+free", "recall [%]", "checkpoint", "training [min]"]
