@@ -209,6 +209,20 @@ def test_sweep_file_is_strict(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "o").exists()  # nothing is written before the plan is valid
 
 
+def test_seeds_runs_a_subset_of_the_plan(tmp_path, capsys, monkeypatch):
+    """--seeds picks runs of the planned seeds (the plan itself stays whole) and refuses others."""
+    monkeypatch.chdir(REPO)
+    assert _sweep_main("--config", TINY, "--out", tmp_path / "o", "--dry-run",
+                       "--seeds", "1") == 0
+    out = capsys.readouterr().out
+    assert "2 runs" in out and "obs-fe/seed_1" in out and "seed_0" not in out
+    for bad, msg in (("7", "--seeds: 7 not planned (planned seeds: 0, 1)"),
+                     ("one", "--seeds: 'one': expected comma-separated integers")):
+        assert _sweep_main("--config", TINY, "--out", tmp_path / "o", "--dry-run",
+                           "--seeds", bad) == 2
+        assert msg in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("preset", ["paper", "quick"])
 def test_presets_have_every_method(preset, tmp_path, capsys, monkeypatch):
     """paper.yaml and quick.yaml: all 8 rows resolve (the GT-VAE is pre-trained by the sweep)."""

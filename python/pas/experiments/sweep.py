@@ -282,6 +282,20 @@ def _checkpoint_shape(path: Path):
         raise SweepError(f"gt_vae.checkpoint {path}: cannot read: {e}") from None
 
 
+def _only_seeds(specs: list[dict], arg: str) -> list[dict]:
+    """The runs of `specs` whose seed is in the comma-separated `arg` (--seeds)."""
+    try:
+        want = {int(v) for v in arg.split(",") if v.strip()}
+    except ValueError:
+        raise SweepError(f"--seeds: {arg!r}: expected comma-separated integers, e.g. 0,2") from None
+    planned = {s["seed"] for s in specs}
+    if not want or want - planned:
+        what = ", ".join(map(str, sorted(want - planned))) or repr(arg)
+        raise SweepError(f"--seeds: {what} not planned (planned seeds: "
+                         f"{', '.join(map(str, sorted(planned)))})")
+    return [s for s in specs if s["seed"] in want]
+
+
 def plan_runs(sweep: dict, out: Path, rows: list[str] | None = None,
               fail_once: str = "") -> tuple[dict | None, list[dict]]:
     """(GT-VAE job or None, run specs): every config resolved and checked before any work."""
@@ -658,6 +672,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--gt-vae", metavar="CHECKPOINT", help="use this GT-VAE (gt_vae.pt) for the "
                    "VAE rows instead of the file's gt_vae section")
     p.add_argument("--rows", help="only these rows (comma-separated)")
+    p.add_argument("--seeds", help="only these of the planned seeds (comma-separated, e.g. 2); "
+                   "unlike --set seeds=..., the plan in OUT/sweep.json stays the whole file's")
     p.add_argument("--dry-run", action="store_true", help="print the plan and exit")
     p.add_argument("--no-report", action="store_true", help="do not write OUT/report.md")
     return p.parse_args(argv)
@@ -728,6 +744,8 @@ def main(argv=None) -> int:
         rows = [r.strip() for r in args.rows.split(",")] if args.rows else None
         gt_job, specs = plan_runs(sweep, out, rows, os.environ.get(FAIL_ONCE_ENV, ""))
         all_specs = plan_runs(sweep, out)[1] if rows else specs
+        if args.seeds:
+            specs = _only_seeds(specs, args.seeds)
         states = {s["key"]: run_state(s) for s in specs}
     except ConfigError as e:
         print(f"pas.sweep: {e}", file=sys.stderr)
@@ -820,7 +838,8 @@ def main(argv=None) -> int:
     _append_jsonl(out / "invocations.jsonl", {
         "started": started, "wall_time_s": round(wall, 1), "ran": len(todo) - len(failures),
         "skipped": skipped, "failed": [k for k, _ in failures], "address": args.address,
-        "max_retries": max_retries, "sets": args.set, "rows": rows, **cluster})
+        "max_retries": max_retries, "sets": args.set, "rows": rows, "seeds": args.seeds,
+        **cluster})
     print(f"pas.sweep: {len(todo) - len(failures)} runs finished, {skipped} skipped, "
           f"{len(failures)} failed in {wall:.0f} s -> {out}")
     for key, why in failures:
