@@ -144,7 +144,10 @@ def sign_test(a_runs: list[dict], b_runs: list[dict]) -> dict:
     p = (binomtest(better, n, 0.5).pvalue if n else 1.0) if len(a) == len(b) else None
     mean = statistics.fmean(d)
     se = statistics.stdev(d) / math.sqrt(len(d)) if len(d) > 1 else math.nan
-    t_p = 1.0 if not any(d) else float(ttest_1samp(d, 0.0).pvalue) if se > 0 else 0.0
+    if se > 0:
+        t_p = float(ttest_1samp(d, 0.0).pvalue)
+    else:  # every episode the same difference: none (p = 1) or a certain one (p = 0)
+        t_p = 0.0 if any(d) else 1.0
     return {"episodes": len(seeds), "seeds": [len(a), len(b)], "diff": mean, "diff_se": se,
             "t_p": t_p, "a_better": better, "b_better": worse, "ties": len(seeds) - n,
             "p": None if p is None else float(p)}

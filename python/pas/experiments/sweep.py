@@ -742,10 +742,9 @@ def main(argv=None) -> int:
         if max_retries < 0:
             raise SweepError("--max-retries: must be >= 0")
         rows = [r.strip() for r in args.rows.split(",")] if args.rows else None
-        gt_job, specs = plan_runs(sweep, out, rows, os.environ.get(FAIL_ONCE_ENV, ""))
-        all_specs = plan_runs(sweep, out)[1] if rows else specs
-        if args.seeds:
-            specs = _only_seeds(specs, args.seeds)
+        gt_job, planned = plan_runs(sweep, out, rows, os.environ.get(FAIL_ONCE_ENV, ""))
+        specs = _only_seeds(planned, args.seeds) if args.seeds else planned
+        all_specs = plan_runs(sweep, out)[1] if rows else planned  # the whole plan: sweep.json
         states = {s["key"]: run_state(s) for s in specs}
     except ConfigError as e:
         print(f"pas.sweep: {e}", file=sys.stderr)
