@@ -318,7 +318,7 @@ def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
     specs = plans[0]
     assert [s["config_hash"] for s in specs] == [s["config_hash"] for s in plans[1]]
     rows = {s["row"]: s for s in specs}
-    assert len(rows) == 11 and len(specs) == 4 + 7 * 3
+    assert len(rows) == 11 and len(specs) == 4 + 6 * 3 + 2  # the ablation pas-vae: seeds 0, 1
     assert rows["pas-vae-two-stream"]["config"]["model"]["rl_features"] is True
     assert not rows["pas-vae"]["config"]["model"]["rl_features"]
     for name in ("gt-orca", "obs-orca"):

@@ -9,7 +9,7 @@
 #   python -m pas.paper_table docs/results/paper_table/sweep --out docs/results/paper_table.md
 # 3e6 env steps per learned run: the least the table asks for. One run takes about 45 minutes
 # here with both cores (training at ~1200 frames/s, validations, selection, the test), so the
-# 21 learned runs are about 16 hours; the sweep skips every finished run, so it can be run in
+# 20 learned runs are about 16 hours; the sweep skips every finished run, so it can be run in
 # pieces (--rows) and picks up where it stopped.
 name: table
 seeds: [0, 1, 2]
@@ -71,8 +71,11 @@ methods:
   # jointly with the RL, as in the paper, the PaS-VAE latent of a 3e6-step run explained 0.6% of
   # the GT latent's variance and its decoded estimate scored worse than O_t
   # (docs/results/paper_table/README.md, "The PaS encoder's teacher").
+  # This row is the ablation of pas-vae-two-stream, not one of the paper's rows: two seeds
+  # (both below every two-stream seed); its third was not run, the required rows had the time.
   pas-vae:
     config: [configs/quick_fast.yaml]
+    seeds: [0, 1]
     overrides:
       ppo: {rl_trains_encoder: false}
   # The same detached latent (so the same estimate), with the policy also reading the stack
