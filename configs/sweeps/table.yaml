@@ -9,7 +9,7 @@
 #   python -m pas.paper_table docs/results/paper_table/sweep --out docs/results/paper_table.md
 # 3e6 env steps per learned run: the least the table asks for. One run takes about 45 minutes
 # here with both cores (training at ~1200 frames/s, validations, selection, the test), so the
-# 20 learned runs are about 16 hours; the sweep skips every finished run, so it can be run in
+# 20 learned runs are about 15 hours; the sweep skips every finished run, so it can be run in
 # pieces (--rows) and picks up where it stopped.
 name: table
 seeds: [0, 1, 2]
