@@ -71,6 +71,33 @@ if(PAS_BUILD_PYTHON)
   endif()
 endif()
 
+# ---- the package's data: presets, message definitions, launch files, shipped policies ---------
+# pas.resources finds them in pas/share: the wheel installs copies there; a plain CMake build
+# links the clone's folders into python/pas/share, so that PYTHONPATH=python works the same way.
+set(PAS_SHIPPED_POLICIES pas_vae pas_vae_quick pas_vae_turtlebot)
+if(SKBUILD)
+  install(DIRECTORY configs/ DESTINATION pas/share/configs FILES_MATCHING PATTERN "*.yaml")
+  install(DIRECTORY msgs/ DESTINATION pas/share/msgs FILES_MATCHING PATTERN "*.lcm")
+  install(DIRECTORY launch/ DESTINATION pas/share/launch)
+  foreach(policy ${PAS_SHIPPED_POLICIES})
+    # What loading, evaluating, rendering and exporting the policy read; not its pictures.
+    install(DIRECTORY docs/results/${policy}/ DESTINATION pas/share/docs/results/${policy}
+            FILES_MATCHING PATTERN "*.pt" PATTERN "*.yaml" PATTERN "*.json" PATTERN "*.ts"
+            PATTERN "*.sha256" PATTERN "README.md" PATTERN "episode" EXCLUDE
+            PATTERN "other_seeds" EXCLUDE)
+  endforeach()
+elseif(PAS_BUILD_PYTHON)
+  set(_pas_share ${CMAKE_CURRENT_SOURCE_DIR}/python/pas/share)
+  file(MAKE_DIRECTORY ${_pas_share}/docs/results)
+  foreach(item configs msgs launch)  # relative links: the clone may move
+    file(CREATE_LINK ../../../${item} ${_pas_share}/${item} SYMBOLIC)
+  endforeach()
+  foreach(policy ${PAS_SHIPPED_POLICIES})
+    file(CREATE_LINK ../../../../../docs/results/${policy} ${_pas_share}/docs/results/${policy}
+         SYMBOLIC)
+  endforeach()
+endif()
+
 # ---- C++ tests --------------------------------------------------------------------------------
 if(PAS_BUILD_TESTS AND NOT SKBUILD)
   find_package(GTest REQUIRED)

@@ -14,6 +14,7 @@
 # Needs: g++ with libasan/libubsan (Debian: build-essential), cmake, Eigen, GoogleTest, pybind11.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/venv.sh
 ROOT=$(pwd)
 BUILD=${PAS_SANITIZE_BUILD:-build-asan}
 JOBS=${PAS_SANITIZE_JOBS:-2}

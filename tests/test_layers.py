@@ -3,12 +3,12 @@ module's private names, and every ``python -m pas.<name>`` command is a thin han
 
 Layers, low to high (``pas/__init__.py``):
 
-0. ``pas.util``, ``pas.cli``, ``pas.config``
+0. ``pas.util``, ``pas.cli``, ``pas.config``, ``pas.resources`` (the shipped files)
 1. ``pas._core``, ``pas.sim``
 2. ``pas.eval.episodes``, ``pas.eval.metrics`` (the evaluation library)
 3. ``pas.learn``
 4. ``pas.eval`` command lines, ``pas.deploy``, ``pas.experiments``
-5. the command shims ``pas/<name>.py``
+5. the command shims ``pas/<name>.py`` and ``python -m pas`` (``pas/__main__.py``)
 
 A module may import its own layer or a lower one. Within layer 4 the packages stay apart, except
 that tools may use ``pas.eval.table`` / ``pas.eval.report`` (formatting) and ``pas.deploy.export``
@@ -41,7 +41,7 @@ def layer(name: str) -> int:
     if len(parts) == 1:
         return 0  # the package itself
     top = parts[1]
-    if top in ("util", "cli", "config"):
+    if top in ("util", "cli", "config", "resources"):
         return 0
     if top in ("_core", "sim"):
         return 1
@@ -100,7 +100,7 @@ def test_no_upward_or_private_imports(path):
 
 
 def test_command_shims_only_hand_over():
-    shims = [p for p in PKG.glob("*.py") if p.stem not in ("__init__", "util", "cli")]
+    shims = [p for p in PKG.glob("*.py") if p.stem not in ("__init__", "__main__", "util", "cli", "resources")]
     assert len(shims) >= 12
     for p in shims:
         tree = ast.parse(p.read_text(encoding="utf-8"))

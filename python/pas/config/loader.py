@@ -27,6 +27,7 @@ from typing import Any, Iterable
 import yaml
 
 from pas.config.schema import RETIRED, SCHEMA_VERSION, Config, ConfigError, config_to_dict
+from pas.resources import find_data
 from pas.util import atomic_write_bytes
 
 
@@ -261,7 +262,7 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
     order, then ``key.path=value`` overrides."""
     cfg = base or Config()
     for p in paths:
-        path = Path(p)
+        path = find_data(p)  # as given, else among the shipped presets (pas.resources)
         data = read_yaml(path)
         try:
             cfg = merge_overrides(cfg, upgrade(data), "")

@@ -30,6 +30,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from pas.resources import current_clone, data_dir
+
 __all__ = [
     "SCHEMA_VERSION", "OBS_CHANNEL", "CMD_CHANNEL", "HEARTBEAT_CHANNEL", "MAX_GRID_CELLS",
     "KIN_HOLONOMIC", "KIN_UNICYCLE", "types", "MessageRejected", "RejectCounter",
@@ -45,7 +47,6 @@ MAX_GRID_CELLS = 64 * 1024 * 1024  # 64 frames of 1024 x 1024, the config's uppe
 MAX_ABS_POSITION = 1e5             # [m] anything farther is a corrupt message
 MAX_ABS_SPEED = 100.0              # [m/s], [rad/s]
 
-_REPO = Path(__file__).resolve().parents[3]
 _TYPE_NAMES = ("observation_t", "velocity_cmd_t", "heartbeat_t")
 
 
@@ -78,7 +79,11 @@ class RejectCounter:
 
 
 def _lcm_files() -> list[Path]:
-    return sorted((_REPO / "msgs").glob("*.lcm"))
+    """The message definitions: the current clone's msgs/ when there is one, else the shipped ones
+    (pas.resources)."""
+    clone = current_clone()
+    folder = clone / "msgs" if clone is not None else data_dir() / "msgs"
+    return sorted(folder.glob("*.lcm"))
 
 
 def _lcm_gen() -> str:
@@ -96,7 +101,8 @@ def _lcm_gen() -> str:
 def _generate_into_cache() -> Path:
     files = _lcm_files()
     if not files:
-        raise ImportError("pas_lcm is not importable and no msgs/*.lcm beside this checkout; "
+        raise ImportError("pas_lcm is not importable and no msgs/*.lcm in this clone or among "
+                          "pas's shipped files; "
                           "build with CMake (PAS_LCMTYPES_PATH=<build>/msgs/python) or install "
                           "a wheel built with lcm")
     digest = hashlib.sha256(b"".join(f.name.encode() + f.read_bytes() for f in files)).hexdigest()
@@ -123,7 +129,9 @@ def _candidate_dirs() -> list[Path]:
     out = []
     if os.environ.get("PAS_LCMTYPES_PATH"):
         out.append(Path(os.environ["PAS_LCMTYPES_PATH"]))
-    out += sorted(_REPO.glob("build*/msgs/python"))
+    clone = current_clone()
+    if clone is not None:
+        out += sorted(clone.glob("build*/msgs/python"))
     return out
 
 

@@ -50,11 +50,10 @@ import time
 from pathlib import Path
 
 from pas.deploy import lcm_msgs as M
+from pas.resources import current_clone
 
 __all__ = ["free_port", "lcm_jar", "start_hub", "stop_process", "types_jar", "TcpqHub", "WireFaults",
            "main"]
-
-_REPO = Path(__file__).resolve().parents[3]
 
 
 def _site_root() -> Path:
@@ -422,10 +421,15 @@ def types_jar(explicit: str | None = None) -> Path:
     """The pas_lcm Java types: `explicit`, a CMake build's jar, or one compiled into the cache."""
     if explicit:
         return Path(explicit)
-    builds = sorted(_REPO.glob("build*/msgs/pas_lcm_types.jar"), key=lambda p: p.stat().st_mtime)
+    clone = current_clone()
+    builds = sorted(clone.glob("build*/msgs/pas_lcm_types.jar"),
+                    key=lambda p: p.stat().st_mtime) if clone is not None else []
     if builds:
         return builds[-1]
-    files = sorted((_REPO / "msgs").glob("*.lcm"))
+    files = M._lcm_files()
+    if not files:
+        raise FileNotFoundError("no LCM message definitions (msgs/*.lcm) in this clone or among "
+                                "pas's shipped files: reinstall pas")
     digest = hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
     cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pas" / "lcmjava"
     jar = cache / f"pas_lcm_types-{digest}.jar"
@@ -543,7 +547,11 @@ def main(argv=None) -> int:
         except KeyboardInterrupt:
             pass
         return 0
-    jar = types_jar(getattr(args, "jar", None))
+    try:
+        jar = types_jar(getattr(args, "jar", None))
+    except (OSError, subprocess.SubprocessError) as e:
+        print(f"lcm_tools {args.cmd}: cannot build the pas_lcm types jar: {e}", file=sys.stderr)
+        return 1
     if args.cmd == "gen-jar":
         print(jar)
         return 0

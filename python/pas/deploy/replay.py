@@ -47,13 +47,13 @@ from pas.config import ConfigError, read_yaml
 from pas.deploy import lcm_msgs as M
 from pas.deploy.export import ModelFileError
 from pas.deploy.infer import PolicyRunner, action_to_command, starts_over
+from pas.resources import current_clone, find_data
 from pas.util import PasError, atomic_replace, atomic_write_bytes
 
 __all__ = ["ReplayStep", "find_replay_binary", "driver_arguments", "rebuild_observations",
            "run_policy", "write_commands", "render_frames", "write_video", "main"]
 
-ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_PARAMS = ROOT / "launch" / "driver_params.yaml"
+DEFAULT_PARAMS = "launch/driver_params.yaml"  # found by pas.resources.find_data
 CSV_COLUMNS = ["receipt_time", "stamp", "obs_seq", "episode_id", "vx", "vy", "v", "omega"]
 
 
@@ -71,7 +71,8 @@ class ReplayStep:
 
 def find_replay_binary(given: str | None = None) -> Path:
     """``given``, else pas_replay in ``$PAS_ROS_PACKAGE_DIR``, in a ``pas_ros`` package on
-    ``$ROS_PACKAGE_PATH``, in this checkout's newest ``build*/ros/pas_ros``, or on PATH."""
+    ``$ROS_PACKAGE_PATH``, in the newest ``build*/ros/pas_ros`` of the clone that holds the
+    current folder, or on PATH."""
     if given:
         return Path(given)
     cands = []
@@ -79,7 +80,10 @@ def find_replay_binary(given: str | None = None) -> Path:
         cands.append(Path(os.environ["PAS_ROS_PACKAGE_DIR"]) / "pas_replay")
     for d in filter(None, os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)):
         cands.append(Path(d) / "pas_ros" / "pas_replay")
-    cands += sorted(ROOT.glob("build*/ros/pas_ros/pas_replay"), key=lambda p: -p.stat().st_mtime)
+    clone = current_clone()
+    if clone is not None:
+        cands += sorted(clone.glob("build*/ros/pas_ros/pas_replay"),
+                        key=lambda p: -p.stat().st_mtime)
     on_path = shutil.which("pas_replay")
     cands += [Path(on_path)] if on_path else []
     for c in cands:
@@ -246,7 +250,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--model", required=True, help="the TorchScript policy file (pas.export)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--params", default=str(DEFAULT_PARAMS),
-                   help="the driver's parameter file (default launch/driver_params.yaml)")
+                   help="the driver's parameter file (default launch/driver_params.yaml, the shipped "
+                        "one when the current folder has none)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a driver parameter as the launch file set it, e.g. person_radius=0.35 "
                         "(sim.launch, holonomic); repeatable")
@@ -269,7 +274,7 @@ def main(argv=None) -> int:
         raise PasError(f"refusing the model: {e}") from None
     topics = {r: getattr(args, f"{r}_topic") for r in ("scan", "odom", "detections", "goal")
               if getattr(args, f"{r}_topic")}
-    driver_args = driver_arguments(model, Path(args.params), args.set)
+    driver_args = driver_arguments(model, find_data(args.params), args.set)
     steps, summary = rebuild_observations(bag, out, find_replay_binary(args.replay_bin),
                                           driver_args, topics)
     runner.warm_up(20)  # as pas.infer does before its first answer

@@ -28,8 +28,9 @@ random inputs), milliseconds:
   learn_norm_refresh_ms / _stride4_ms  the BatchNorm refresh over all 512 frames / over 128
 
 With ``--training [--preset quick|paper|NAME] [--steps N] [--threads K] [--set KEY=VALUE ...]``,
-instead: a short real training (``pas.learn.train``) of the preset (configs/quick.yaml;
-paper: configs/paper.yaml + configs/pas_vae.yaml; NAME: configs/NAME.yaml) with a GT-VAE of
+instead: a short real training (``pas.learn.train``) of the preset (quick: configs/quick_fast.yaml,
+the preset of the shipped policy and the paper table; paper: configs/paper.yaml +
+configs/pas_vae.yaml; NAME: configs/NAME.yaml, the current folder's or the shipped one) with a GT-VAE of
 random weights written to a temporary folder and no validation inside the run, timed over the
 warm loop (every update but the first):
   train_frames_per_s   env frames trained per second of wall time
@@ -57,6 +58,7 @@ from pas import _core
 from pas.sim import orca
 from pas.config import EnvConfig
 from pas.sim.envs import core_params, make_buffers
+from pas.resources import find_data
 from pas.util import PasError
 
 
@@ -197,7 +199,8 @@ def run_learning(quick: bool = False, repeats: int = 5) -> dict:
         torch.set_num_threads(threads)
 
 
-PRESETS = {"quick": ("quick.yaml",), "paper": ("paper.yaml", "pas_vae.yaml")}
+# The quick preset is the one the shipped policy and the paper table are trained with.
+PRESETS = {"quick": ("quick_fast.yaml",), "paper": ("paper.yaml", "pas_vae.yaml")}
 PIECES = ("pas_targets", "gae", "forward_loss", "backward", "optimizer_step", "norm_refresh")
 
 
@@ -207,8 +210,11 @@ def training_config(preset: str, steps: int, threads: int | None, overrides=(),
     updates, one validation episode at the end only, no checkpoint inside the run."""
     from pas.config import load_config
 
-    configs_dir = configs_dir or Path(__file__).resolve().parents[3] / "configs"
-    files = [configs_dir / name for name in PRESETS.get(preset, (f"{preset}.yaml",))]
+    names = PRESETS.get(preset, (preset if preset.endswith(".yaml") else f"{preset}.yaml",))
+    if configs_dir is not None:
+        files = [configs_dir / name for name in names]
+    else:  # configs/NAME.yaml of the current folder, else the shipped preset (pas.resources)
+        files = [find_data(name if "/" in name else f"configs/{name}") for name in names]
     missing = [str(f) for f in files if not f.is_file()]
     if missing:
         raise PasError(f"--preset {preset}: no {', '.join(missing)}")

@@ -51,6 +51,7 @@ import numpy as np
 from pas.config import Config, config_hash, load_config, save_config
 from pas.cli import nonneg_int, positive_int
 from pas.eval.episodes import EpisodeObserver, run_episodes
+from pas.resources import find_data
 from pas.sim.orca_policy import ORCA_METHODS, OrcaPolicy
 from pas.util import PasError, atomic_write_bytes
 
@@ -65,7 +66,8 @@ __all__ = ["OrcaPolicy", "make_policy", "run_evaluation", "main", "config_path_f
 
 def check_checkpoint(checkpoint: str) -> None:
     """Fails now (PasError) unless ``--checkpoint`` names a run folder or a weights file."""
-    if not (Path(checkpoint).is_dir() or Path(checkpoint).is_file()):
+    path = find_data(checkpoint)  # as given, else a shipped policy (pas.resources)
+    if not (path.is_dir() or path.is_file()):
         raise PasError(f"--checkpoint {checkpoint}: not a run folder or weights file")
 
 

@@ -54,6 +54,7 @@ from typing import Any
 
 from pas.config import (METHODS, Config, ConfigError, merge_overrides, parse_override, read_yaml,
                         config_hash, config_to_dict, load_config, save_config)
+from pas.resources import current_clone, data_dir, find_data
 from pas.util import atomic_write_bytes
 
 __all__ = ["SweepError", "load_sweep", "plan_runs", "submission_order", "run_one", "pretrain_gt_vae",
@@ -201,8 +202,9 @@ def _deep_merge(a: dict, b: dict) -> dict:
 
 
 def load_sweep(path: str | os.PathLike, sets: list[str] = ()) -> dict:
-    """Reads and validates a sweep file; ``sets`` are ``key.path=value`` overrides of it."""
-    path = Path(path)
+    """Reads and validates a sweep file (as given, else a shipped one: pas.resources);
+    ``sets`` are ``key.path=value`` overrides of it."""
+    path = find_data(path)
     try:
         data = read_yaml(path)
     except ConfigError as e:
@@ -240,13 +242,22 @@ def load_sweep(path: str | os.PathLike, sets: list[str] = ()) -> dict:
 
 
 def _find(name: str, sweep_file: Path) -> Path:
-    """A config file named in a sweep file: relative to the cwd, else to the sweep file."""
+    """A file named in a sweep file, relative to: the current folder, the sweep file's folder,
+    the clone that holds the sweep file, then pas's shipped files (``configs/...``)."""
     p = Path(name)
-    for cand in ((p,) if p.is_absolute() else (p, sweep_file.parent / p)):
+    for cand in _candidates(p, sweep_file):
         if cand.is_file():
             return cand.resolve()
-    raise SweepError(f"{sweep_file}: config file {name} not found (paths are relative to the "
-                     f"current folder or to the sweep file)")
+    raise SweepError(f"{sweep_file}: file {name} not found (relative paths are looked up in the "
+                     f"current folder, beside the sweep file, in the clone that holds it, and "
+                     f"among pas's shipped presets)")
+
+
+def _candidates(p: Path, sweep_file: Path) -> list[Path]:
+    if p.is_absolute():
+        return [p]
+    clone = current_clone(sweep_file.resolve().parent)
+    return [p, sweep_file.parent / p, *([clone / p] if clone is not None else []), data_dir() / p]
 
 
 def _resolve(files: list[Path], layers: list[tuple[str, dict]], sweep_file: Path,
@@ -311,7 +322,8 @@ def plan_runs(sweep: dict, out: Path, rows: list[str] | None = None,
 
     gv, gt_vae_job, gt_vae_path, gt_vae_shape = sweep.get("gt_vae"), None, None, None
     if gv and "checkpoint" in gv:
-        gt_vae_path = Path(gv["checkpoint"]).resolve()
+        gt_vae_path = next((c.resolve() for c in _candidates(Path(gv["checkpoint"]), src)
+                            if c.is_file()), Path(gv["checkpoint"]).resolve())
         if not gt_vae_path.is_file():
             raise SweepError(f"{src}: gt_vae.checkpoint: {gv['checkpoint']} does not exist")
     elif gv:

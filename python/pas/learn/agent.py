@@ -27,6 +27,7 @@ from pas.eval.episodes import run_episodes, success_summary
 from pas.learn.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
 from pas.learn.models.vae import GRID_SIZE
 from pas.learn.ppo.storage import grid_to_float, to_device
+from pas.resources import find_data
 
 __all__ = ["Agent", "configure_torch", "AgentPolicy", "validation_scores", "largest_divisor",
            "build_agent", "load_agent", "resolve_device", "load_gt_vae_weights", "resolve_path",
@@ -215,8 +216,9 @@ def run_folder_of(weights: str | Path) -> Path:
 def load_agent(checkpoint: str | Path, device: str = "cpu") -> Agent:
     """The agent saved in `checkpoint`: a run folder (``config.yaml`` + ``best.pt``, else
     ``latest.pt``), or one weights file of a run (``latest.pt``, a ``top/`` file) with the run's
-    ``config.yaml``."""
-    path = Path(checkpoint)
+    ``config.yaml``. A relative path missing from the current folder is looked up among the
+    shipped policies (pas.resources: ``docs/results/pas_vae`` works from any folder)."""
+    path = find_data(checkpoint)
     if path.is_file():
         d, weights = run_folder_of(path), path
     else:

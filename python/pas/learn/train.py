@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pas.config import Config, load_config, save_config
+from pas.config import Config, ConfigError, load_config, save_config
 from pas.learn.agent import (build_agent, configure_torch, largest_divisor, load_gt_vae_weights,
                              resolve_device, resolve_path, validation_scores)
 from pas.learn.checkpoints import (PROGRESS_FIELDS, ProgressLog, RunCheckpoints,
@@ -49,6 +49,7 @@ from pas.learn.ppo.storage import grid_to_float
 from pas.learn.rollout import RolloutCollector
 from pas.learn.update import (NonFiniteAbort, NonFiniteGuard, PPOUpdate, compute_advantages,
                               make_optimizer)
+from pas.resources import data_dir
 from pas.sim.envs import CrowdVectorEnv
 from pas.util import PasError, atomic_write_bytes
 
@@ -102,6 +103,41 @@ def check_encoder_teachers(cfg: Config, model) -> None:
     if not model.is_gaussian and not cfg.ppo.rl_trains_encoder:
         raise PasError(f"ppo.rl_trains_encoder false: method {cfg.method}'s CNN encoder would "
                        f"learn from nothing (only VAE encoders have PaS losses)")
+
+
+def matching_gt_vae_presets(cfg: Config) -> list[str]:
+    """The shipped pre-training presets (configs/gt_vae*.yaml) whose GT-VAE fits ``cfg``: the same
+    grid size, channels and latent size."""
+    out = []
+    for f in sorted((data_dir() / "configs").glob("gt_vae*.yaml")):
+        try:
+            c = load_config([f])
+        except (ConfigError, OSError):
+            continue
+        if (c.env.grid.size, tuple(c.model.channels), c.model.latent_dim) == (
+                cfg.env.grid.size, tuple(cfg.model.channels), cfg.model.latent_dim):
+            out.append(f"configs/{f.name}")
+    return out
+
+
+def check_gt_vae_source(cfg: Config, model, resume: bool = False) -> None:
+    """Fails before the run folder is made when a VAE method's ``ppo.gt_vae`` is unset or
+    missing, naming the pre-training command whose GT-VAE fits this config (a resumed run has
+    its own copy)."""
+    if model.gt_vae is None or resume:
+        return
+    src = resolve_path(cfg.ppo.gt_vae, None) if cfg.ppo.gt_vae else None
+    if src is not None and src.is_file():
+        return
+    presets = matching_gt_vae_presets(cfg)
+    dest = src.parent if src is not None and src.name == "gt_vae.pt" else Path("runs/gt_vae")
+    how = (f"pre-train it first: python -m pas.pretrain --config {presets[0]} --out {dest}"
+           + (f" (or {', '.join(presets[1:])})" if len(presets) > 1 else "")
+           if presets else "pre-train one with python -m pas.pretrain on this config's grid, "
+           "channels and latent size")
+    what = f"ppo.gt_vae {cfg.ppo.gt_vae}: no such file" if cfg.ppo.gt_vae else "ppo.gt_vae is unset"
+    raise PasError(f"method {cfg.method} needs a GT-VAE checkpoint; {what}. {how}, or give one "
+                   f"with --set ppo.gt_vae=PATH")
 
 
 def install_gt_vae(cfg: Config, model, out: Path) -> Config:
@@ -240,7 +276,6 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
     `async_collect` (default ``train.async_collect``): collect in an actor thread."""
     ppo, tc = cfg.ppo, cfg.train
     async_collect = tc.async_collect if async_collect is None else async_collect
-    prepare_out_dir(out)
     torch.manual_seed(tc.seed)
     np.random.seed(tc.seed)
     configure_torch(tc.torch_threads)
@@ -248,6 +283,8 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
     agent = build_agent(cfg, device="cpu", load_gt_vae=False)
     model = agent.model
     check_encoder_teachers(cfg, model)
+    check_gt_vae_source(cfg, model, resume)  # before the run folder: a refusal leaves nothing
+    prepare_out_dir(out)
     if not resume:
         cfg = agent.config = install_gt_vae(cfg, model, out)
     save_config(cfg, out / "config.yaml")
