@@ -1,5 +1,6 @@
 """pas.paper_table on a hand-made sweep folder: medians, means and SEs over seeds, the paired
-t-test and sign test episode by episode, the files beside --out, and work in progress left out."""
+t-test and sign test episode by episode, the files beside --out, work in progress left out, and a
+planned row with no finished run listed as not run yet."""
 
 from __future__ import annotations
 
@@ -53,16 +54,20 @@ def sweep(tmp_path):
     _write(root, "obs-orca-crowdnav", 0, _result("obs-orca-crowdnav", 0, [1005], False),
            orca=(0.0, 1.0))
     (root / REF / "seed_3").mkdir()  # work in progress: no result.json
-    (root / "sweep.json").write_text(json.dumps({"runs": [
-        {"row": REF, "seed": s} for s in range(4)] + [
-        {"row": "obs-orca", "seed": 0}, {"row": "obs-orca-crowdnav", "seed": 0}]}))
+    # pas-vae-detached (an ablation of pas-vae) is planned but has not run
+    (root / "sweep.json").write_text(json.dumps({
+        "rows": {"pas-vae-detached": {"method": "pas-vae", "seeds": [0]}},
+        "runs": [{"row": REF, "seed": s} for s in range(4)] + [
+            {"row": "obs-orca", "seed": 0}, {"row": "obs-orca-crowdnav", "seed": 0},
+            {"row": "pas-vae-detached", "seed": 0}]}))
     return root
 
 
 def test_medians_means_and_sign_tests(sweep):
     t = build_table(sweep)
     rows = {r["row"]: r for r in t["rows"]}
-    assert list(rows) == ["obs-orca", "obs-orca-crowdnav", REF]
+    assert REF == "pas-vae"  # the paper's design is the reference
+    assert list(rows) == ["obs-orca", "obs-orca-crowdnav", REF, "pas-vae-detached"]
     pv = rows[REF]
     assert pv["seeds"] == [0, 1, 2]
     assert pv["success_rate"]["values"] == pytest.approx([0.7, 0.8, 0.9])
@@ -74,7 +79,10 @@ def test_medians_means_and_sign_tests(sweep):
     assert math.isnan(rows["obs-orca"]["success_rate"]["se"])  # one run: no SE
     assert rows["obs-orca"]["settings"].startswith("today's")
     assert rows["obs-orca-crowdnav"]["settings"].startswith("CrowdNav's")
-    assert t["missing"] == [f"{REF}/seed_3"]
+    assert t["missing"] == [f"{REF}/seed_3", "pas-vae-detached/seed_0"]
+    assert t["not_run"] == ["pas-vae-detached"] and rows["pas-vae-detached"]["seeds"] == []
+    assert rows[REF]["planned_seeds"] == [0, 1, 2, 3]
+    assert "pas-vae-detached" not in t["sign_tests"]
     # Episode shares of pas-vae's seeds: 1000: 0, 1001: 2/3, 1002: 1/3, the others 1; obs-orca:
     # 0 on 1000, 1001, 1003 and 1004, else 1. pas-vae is higher on 1001, 1003 and 1004, lower
     # on 1002, level on the other six.
@@ -105,19 +113,41 @@ def test_command_writes_every_file(sweep, tmp_path, capsys):
     out = tmp_path / "docs" / "paper_table.md"
     assert main([str(sweep), "--out", str(out)]) == 0
     md = out.read_text()
-    assert f"| {REF} (the table's PaS-VAE" in md  # the row says what it is
-    assert "| 3 | 80.0 | 80.0 ± 5.8 |" in md
-    assert "obs-orca (today's robot ORCA: safety 0.15 m, 2.0 m/s)" in md
-    assert f"Not finished yet (1 of 6 planned runs):** {REF}/seed_3" in md
+    assert f"| {REF} (paper: the PaS latent, encoder trained jointly" in md  # what the row is
+    assert "| pas-vae-detached (our ablation: " in md
+    assert "| 3 of 4 | 80.0 | 80.0 ± 5.8 |" in md  # seed 3 of the plan has not finished
+    assert "| 0 of 1 | not run yet | – |" in md
+    assert ("obs-orca (paper: ORCA seeing the humans in O_t; today's robot ORCA: safety 0.15 m, "
+            "2.0 m/s)") in md
+    assert (f"Not finished yet (2 of 7 planned runs):** {REF}/seed_3, "
+            "pas-vae-detached/seed_0") in md
     assert "| obs-orca | 10 | 3 vs 1 | +20.0 ± 16.6 |" in md and "| 3 | 1 | 6 | – |" in md
     with open(out.with_suffix(".csv"), newline="") as fh:
         rows = {r["row"]: r for r in csv.DictReader(fh)}
     assert float(rows[REF]["success_rate_median"]) == pytest.approx(0.8)
     assert rows[REF]["train_minutes_median"] == "20.0"
+    assert rows["pas-vae-detached"]["seeds"] == "" and rows["pas-vae-detached"][
+        "planned_seeds"] == "0" and rows["pas-vae-detached"]["success_rate_median"] == ""
     data = json.loads(out.with_suffix(".json").read_text())
     assert data["finished_runs"] == 5 and data["sign_tests"]["obs-orca"]["a_better"] == 3
     for name in ("paper_table_success.png",):
         assert (out.parent / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_every_row_of_the_table_sweep_says_what_it_is():
+    """Every row of configs/sweeps/table.yaml is labelled as the paper's or an ablation of ours,
+    and the reference is the paper's PaS-VAE: its method's preset with no detached encoder and
+    no second stream."""
+    from pathlib import Path
+    from pas.config import read_yaml
+    from pas.eval.paper_table import ROW_NOTES
+    rows = read_yaml(Path(__file__).parents[1] / "configs" / "sweeps" / "table.yaml")["methods"]
+    assert set(rows) == set(ROW_NOTES)
+    for name, note in ROW_NOTES.items():
+        assert note.startswith(("paper", "our ablation: ")), name
+        if note.startswith("our ablation"):
+            assert rows[name].get("method", name) != name, name  # beside its method's own row
+    assert ROW_NOTES[REF].startswith("paper") and "overrides" not in rows[REF]
 
 
 def test_empty_folder_is_a_clear_error(tmp_path):

@@ -293,10 +293,10 @@ def test_runs_are_submitted_seed_major():
 
 
 def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
-    """configs/sweeps/table.yaml: ten rows; every learned row is quick_fast's schedule at 3e6
-    steps with its method's identity (the VAE rows' encoders detached from the RL); the CrowdNav
-    rows differ only in the robot's ORCA; the hash follows the GT-VAE's contents, not its path,
-    and includes the selection."""
+    """configs/sweeps/table.yaml: thirteen rows; every learned row is quick_fast's schedule at
+    3e6 steps with its method's identity (the paper's VAE rows trained jointly with the RL, the
+    ablations' encoders detached from it); the CrowdNav rows differ only in the robot's ORCA; the
+    hash follows the GT-VAE's contents, not its path, and includes the selection."""
     import shutil
     from dataclasses import asdict
     import torch
@@ -318,9 +318,12 @@ def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
     specs = plans[0]
     assert [s["config_hash"] for s in specs] == [s["config_hash"] for s in plans[1]]
     rows = {s["row"]: s for s in specs}
-    assert len(rows) == 11 and len(specs) == 4 + 6 * 3 + 2  # the ablation pas-vae: seeds 0, 1
-    assert rows["pas-vae-two-stream"]["config"]["model"]["rl_features"] is True
-    assert not rows["pas-vae"]["config"]["model"]["rl_features"]
+    # 8 learned rows of 3 seeds, the ablation pas-vae-detached of 2
+    assert len(rows) == 13 and len(specs) == 4 + 8 * 3 + 2
+    detached = {"pas-vae-detached", "pas-vae-two-stream", "seq-gt-vae-two-stream"}
+    for name in ("pas-vae", "pas-vae-detached", "pas-vae-two-stream", "seq-gt-vae",
+                 "seq-gt-vae-two-stream"):
+        assert rows[name]["config"]["model"]["rl_features"] is name.endswith("two-stream"), name
     for name in ("gt-orca", "obs-orca"):
         plain, crowdnav = rows[name]["config"], rows[f"{name}-crowdnav"]["config"]
         assert (plain["robot_orca"]["safety_space"], plain["robot_orca"]["pref_speed"]) == (
@@ -335,8 +338,9 @@ def test_table_preset_one_budget_every_row(tmp_path, monkeypatch):
     for s in learned:
         ppo, want = dict(s["config"]["ppo"]), asdict(fast.ppo)
         ppo.pop("gt_vae"), want.pop("gt_vae")
-        vae = s["method"] in ("pas-vae", "seq-gt-vae")  # the PaS losses alone train their encoder
-        assert ppo == {**want, "total_steps": 3_000_000, "rl_trains_encoder": not vae}, s["key"]
+        # the ablations' encoders learn from the PaS losses alone, the paper's rows' from all
+        assert ppo == {**want, "total_steps": 3_000_000,
+                       "rl_trains_encoder": s["row"] not in detached}, s["key"]
         assert s["config"]["model"]["channels"] == [8, 16, 32, 16], s["key"]
         assert s["config"]["train"]["async_collect"] is True
         assert s["select_episodes"] == 400

@@ -8,9 +8,12 @@
 #       --num-cpus 2 [--rows pas-vae]
 #   python -m pas.paper_table docs/results/paper_table/sweep --out docs/results/paper_table.md
 # 3e6 env steps per learned run: the least the table asks for. One run takes about 45 minutes
-# here with both cores (training at ~1200 frames/s, validations, selection, the test), so the
-# 20 learned runs are about 15 hours; the sweep skips every finished run, so it can be run in
-# pieces (--rows) and picks up where it stopped.
+# here with both cores (training at ~1200 frames/s, validations, selection, the test), for 26
+# learned runs; the sweep skips every finished run, so it can be run in pieces (--rows, --seeds)
+# and picks up where it stopped.
+# The paper's rows are the reference; our variants stand beside them as named ablations
+# (method: the paper's row they vary), never in their place. pas.paper_table tests every row
+# against the paper's PaS-VAE (pas-vae) and labels each row as the paper's or our ablation.
 name: table
 seeds: [0, 1, 2]
 budget:
@@ -67,20 +70,23 @@ methods:
     config: [configs/seq_gt_fe.yaml, configs/quick_fast.yaml]
     overrides:
       model: {encoder: cnn, grid_input: gt, sequence: true}
-  # The VAE rows' encoders learn from the PaS losses only (ppo.rl_trains_encoder false): trained
-  # jointly with the RL, as in the paper, the PaS-VAE latent of a 3e6-step run explained 0.6% of
-  # the GT latent's variance and its decoded estimate scored worse than O_t
-  # (docs/results/paper_table/README.md, "The PaS encoder's teacher").
-  # This row is the ablation of pas-vae-two-stream, not one of the paper's rows: two seeds
-  # (both below every two-stream seed); its third was not run, the required rows had the time.
+  # The paper's PaS-VAE, the reference of the table's paired tests: one stream, the encoder
+  # trained jointly by the RL, PaS and KL losses, the policy reads z only (quick_fast's own
+  # method). Seed 0 is the first run of the table (90.6% success); its decoded estimate scored
+  # worse than the raw O_t (docs/results/paper_table/README.md, "The PaS encoder's teacher").
   pas-vae:
+    config: [configs/quick_fast.yaml]
+  # Our ablation, not a row of the paper: the same latent with the encoder learning from the PaS
+  # losses only (ppo.rl_trains_encoder false), so that its estimate beats O_t. Two seeds (both
+  # below every two-stream seed); its third was not run.
+  pas-vae-detached:
+    method: pas-vae
     config: [configs/quick_fast.yaml]
     seeds: [0, 1]
     overrides:
       ppo: {rl_trains_encoder: false}
-  # The same detached latent (so the same estimate), with the policy also reading the stack
-  # through a CNN of its own that only the RL trains (model.rl_features): the detached pas-vae
-  # seed 0 stayed near 80% validation success while the joint one reached 90%
+  # Our ablation: the detached latent (so the same estimate), with the policy also reading the
+  # stack through a CNN of its own that only the RL trains (model.rl_features)
   # (docs/results/paper_table/README.md, "Two streams").
   pas-vae-two-stream:
     method: pas-vae
@@ -88,10 +94,17 @@ methods:
     overrides:
       model: {rl_features: true}
       ppo: {rl_trains_encoder: false}
-  # The oracle with the PaS-VAE row's two streams: the frozen GT-VAE latent of G_t beside a CNN
-  # of the policy's own over the same ground-truth stack, so that it differs from the table's
-  # PaS-VAE (pas-vae-two-stream) only in what it sees.
+  # The paper's Seq-GT-VAE, the oracle: the paper's PaS-VAE (one stream, encoder trained
+  # jointly) fed the stack of the last 4 ground-truth grids G_t.
   seq-gt-vae:
+    config: [configs/seq_gt_vae.yaml, configs/quick_fast.yaml]
+    overrides:
+      model: {encoder: vae, grid_input: gt, sequence: true}
+  # Our ablation: the oracle with pas-vae-two-stream's two streams (the detached latent of G_t
+  # beside a CNN of the policy's own over the same ground-truth stack), so that it differs from
+  # pas-vae-two-stream only in what it sees.
+  seq-gt-vae-two-stream:
+    method: seq-gt-vae
     config: [configs/seq_gt_vae.yaml, configs/quick_fast.yaml]
     overrides:
       model: {encoder: vae, grid_input: gt, sequence: true, rl_features: true}

@@ -10,7 +10,10 @@ never counted) and writes, beside ``--out``:
     success, collision and timeout rate, discomfort, navigation time and path length; the image
     similarity (IS) of the raw O_t and of the decoded estimate, the occluded-person recall and
     the estimate's false-occupied area (docs/evaluation.md); the training time per run; the
-    per-seed values; and the paired tests of PaS-VAE against every other row.
+    per-seed values; and the paired tests of the paper's PaS-VAE (``REFERENCE``) against every
+    other row. Every row is labelled as one of the paper's or an ablation of ours
+    (``ROW_NOTES``); a row of the sweep's plan (``sweep.json``) with no finished run is listed
+    as not run yet.
 ``paper_table.csv`` / ``paper_table.json``
     the same numbers, per row (CSV) and per row and seed (JSON).
 ``paper_table_success.png``
@@ -46,17 +49,32 @@ from typing import Sequence
 from pas.config import METHODS, read_yaml
 from pas.eval.report import _finite, _mean_se, _png, load_results, plot_curves
 from pas.eval.table import _failed_seeds
+from pas.sim.orca_policy import ORCA_METHODS
 from pas.util import PasError, atomic_write_bytes
 
 __all__ = ["row_summary", "sign_test", "build_table", "write_table", "main"]
 
-# The row every other one is tested against: the table's PaS-VAE, the detached PaS latent read
-# beside a CNN of the policy's own (docs/results/paper_table/README.md, "Two streams").
-REFERENCE = "pas-vae-two-stream"
-# What a row is, where its name alone does not say it (the ORCA rows say their settings).
-ROW_NOTES = {"pas-vae-two-stream": "the table's PaS-VAE: PaS latent + the policy's own CNN",
-             "pas-vae": "the PaS latent alone",
-             "seq-gt-vae": "GT-VAE latent + the policy's own CNN"}
+# The row every other one is tested against: the paper's PaS-VAE (one stream, the encoder
+# trained jointly by the RL, PaS and KL losses; docs/results/paper_table/README.md).
+REFERENCE = "pas-vae"
+# What every row is: the paper's rows, and the ablations of ours that stand beside them (never in
+# their place). The ORCA rows' labels also say their robot ORCA settings (_orca_settings).
+ROW_NOTES = {
+    "gt-orca": "paper: ORCA seeing every human",
+    "obs-orca": "paper: ORCA seeing the humans in O_t",
+    "gt-orca-crowdnav": "paper: ORCA seeing every human",
+    "obs-orca-crowdnav": "paper: ORCA seeing the humans in O_t",
+    "obs-fe": "paper: CNN on O_t",
+    "gt-fe": "paper: CNN on G_t",
+    "seq-obs-fe": "paper: CNN on the O_t stack",
+    "seq-gt-fe": "paper: CNN on the G_t stack",
+    "pas-vae": "paper: the PaS latent, encoder trained jointly by RL + PaS + KL",
+    "pas-vae-detached": "our ablation: the PaS latent, encoder trained by PaS + KL only",
+    "pas-vae-two-stream": "our ablation: the detached PaS latent + the policy's own CNN",
+    "seq-gt-vae": "paper, the oracle: the PaS-VAE on the G_t stack, trained jointly",
+    "seq-gt-vae-two-stream": ("our ablation: the detached latent of the G_t stack + the "
+                              "policy's own CNN"),
+}
 
 # (key, label, scale, decimals)
 OUTCOMES = (("success_rate", "success [%]", 100, 1),
@@ -162,28 +180,58 @@ def build_table(sweep_dir: Path) -> dict:
         plan = json.loads((sweep_dir / "sweep.json").read_text())
     except (OSError, ValueError):
         plan = {}
-    order = _table_order(rows)
-    summaries = [row_summary(n, rows[n]) for n in order]
+    planned = _planned(plan, rows)
+    methods = {n: r.get("method", n) for n, r in plan.get("rows", {}).items()}
+    order = _table_order(rows, [n for n in planned if n not in rows], methods)
+    summaries = [row_summary(n, rows[n]) if n in rows else
+                 _not_run(n, methods.get(n, n), planned[n]) for n in order]
+    for rec in summaries:
+        rec["planned_seeds"] = planned.get(rec["row"], rec["seeds"])
     tests = {}
     if REFERENCE in rows:
         for n in order:
-            if n != REFERENCE:
+            if n != REFERENCE and n in rows:
                 tests[n] = sign_test(rows[REFERENCE], rows[n])
-    planned = {(r["row"], r["seed"]) for r in plan.get("runs", [])}
+    runs = {(n, s) for n, seeds in planned.items() for s in seeds}
     have = {(n, r["sweep"]["seed"]) for n, v in rows.items() for r in v}
     return {"sweep_dir": str(sweep_dir), "rows": summaries, "sign_tests": tests,
-            "missing": [f"{r}/seed_{s}" for r, s in sorted(planned - have)],
-            "planned_runs": len(planned), "finished_runs": len(have), "_results": rows}
+            "missing": [f"{r}/seed_{s}" for r, s in sorted(runs - have)],
+            "not_run": [r["row"] for r in summaries if not r["seeds"]],
+            "planned_runs": len(runs), "finished_runs": len(have), "_results": rows}
 
 
-def _table_order(rows: dict[str, list[dict]]) -> list[str]:
-    """The paper's row order (METHODS); a variant (gt-orca-crowdnav) right after its method."""
+def _planned(plan: dict, rows: dict[str, list[dict]]) -> dict[str, list[int]]:
+    """{row: planned seeds} from the sweep's plan (sweep.json), and every finished row."""
+    out: dict[str, list[int]] = {}
+    for r in plan.get("runs", []):
+        out.setdefault(r["row"], []).append(int(r["seed"]))
+    for n, v in rows.items():
+        out.setdefault(n, [r["sweep"]["seed"] for r in v])
+    return {n: sorted(set(s)) for n, s in out.items()}
+
+
+def _not_run(name: str, method: str, seeds: list[int]) -> dict:
+    """A planned row with no finished run: every metric NaN, no seed."""
+    nan = {"values": [], "median": math.nan, "mean": math.nan, "se": math.nan}
+    return {"row": name, "method": method, "learned": method not in ORCA_METHODS,
+            "seeds": [], "total_steps": [], "train_steps": [], "episodes": [], "settings": "",
+            **{key: dict(nan) for key, *_ in METRICS},
+            "train_minutes": [], "run_minutes": [], "checkpoints": []}
+
+
+def _table_order(rows: dict[str, list[dict]], not_run: Sequence[str] = (),
+                 methods: dict[str, str] | None = None) -> list[str]:
+    """The paper's row order (METHODS); a variant (gt-orca-crowdnav, pas-vae-detached) right
+    after its method's own row. `not_run` rows take their method from `methods`."""
     def key(name):
-        r = rows[name][0]
-        method = r.get("sweep", {}).get("method") or r.get("method", name)
+        if name in rows:
+            r = rows[name][0]
+            method = r.get("sweep", {}).get("method") or r.get("method", name)
+        else:
+            method = (methods or {}).get(name, name)
         return (METHODS.index(method) if method in METHODS else len(METHODS), name != method,
                 name)
-    return sorted(rows, key=key)
+    return sorted([*rows, *not_run], key=key)
 
 
 def _fmt(v: float, scale: float, dec: int) -> str:
@@ -198,8 +246,14 @@ def _median_mean(m: dict, scale: float, dec: int) -> tuple[str, str]:
 
 
 def _label(rec: dict) -> str:
-    note = rec["settings"] or ROW_NOTES.get(rec["row"], "")
+    note = "; ".join(n for n in (ROW_NOTES.get(rec["row"], ""), rec["settings"]) if n)
     return rec["row"] + (f" ({note})" if note else "")
+
+
+def _seed_count(rec: dict) -> str:
+    """'3', or '1 of 3' while some of the planned seeds have not finished."""
+    n, planned = len(rec["seeds"]), len(rec.get("planned_seeds", rec["seeds"]))
+    return str(n) if n >= planned else f"{n} of {planned}"
 
 
 def format_markdown(t: dict, out_name: str) -> str:
@@ -217,6 +271,9 @@ def format_markdown(t: dict, out_name: str) -> str:
              f"every run tested on {', '.join(map(str, eps))} test episodes (seeds 1000 on). "
              "Median and mean ± standard error over seeds (sample std / sqrt(n); a single "
              "run has no SE). The ORCA rows are deterministic: one run each.\n")
+    L.append("Every row is one of the paper's (*paper*) or an ablation of ours (*our "
+             "ablation*), which stands beside the paper's row it varies, never in its place; "
+             f"the paired tests are against the paper's PaS-VAE ({REFERENCE}).\n")
     if t["missing"]:
         L.append(f"**Not finished yet ({len(t['missing'])} of {t['planned_runs']} planned "
                  f"runs):** {', '.join(t['missing'])}.\n")
@@ -226,9 +283,12 @@ def format_markdown(t: dict, out_name: str) -> str:
     L.append("| " + " | ".join(head) + " |")
     L.append("|" + "|".join(["---", "---:"] + ["---:"] * (len(head) - 2)) + "|")
     for r in rows:
-        cells = [_label(r), str(len(r["seeds"]))]
-        for key, _, sc, dec in OUTCOMES:
-            cells += list(_median_mean(r[key], sc, dec))
+        cells = [_label(r), _seed_count(r)]
+        if not r["seeds"]:
+            cells += ["not run yet"] + ["–"] * (2 * len(OUTCOMES) - 1)
+        else:
+            for key, _, sc, dec in OUTCOMES:
+                cells += list(_median_mean(r[key], sc, dec))
         L.append("| " + " | ".join(cells) + " |")
     L.append("\nThe other episode metrics (mean ± SE over seeds; navigation time and path length "
              "over successful episodes) and the training time per run:\n")
@@ -236,6 +296,8 @@ def format_markdown(t: dict, out_name: str) -> str:
     L.append("| " + " | ".join(head) + " |")
     L.append("|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|")
     for r in rows:
+        if not r["seeds"]:
+            continue
         cells = [r["row"]] + [_median_mean(r[k], sc, dec)[1] for k, _, sc, dec in OTHERS]
         cells.append(", ".join(f"{m:.0f}" for m in r["train_minutes"]) or "–")
         L.append("| " + " | ".join(cells) + " |")
@@ -257,7 +319,8 @@ def format_markdown(t: dict, out_name: str) -> str:
     else:
         L.append("No row with a decoded estimate has finished yet.")
     if t["sign_tests"]:
-        L.append(f"\n## Paired tests: {REFERENCE} against every other row\n")
+        L.append(f"\n## Paired tests: {REFERENCE} (the paper's PaS-VAE) against every other "
+                 "row\n")
         L.append("On each test episode, the share of each row's seeds that succeed, and d, "
                  f"{REFERENCE}'s share minus the other's. *difference*: the mean of d (the "
                  "difference of the mean success rates) ± its SE over the episodes, with the "
@@ -298,7 +361,7 @@ def format_markdown(t: dict, out_name: str) -> str:
 
 
 def write_csv(t: dict) -> bytes:
-    fields = ["row", "method", "settings", "seeds", "total_steps", "episodes"]
+    fields = ["row", "method", "settings", "seeds", "planned_seeds", "total_steps", "episodes"]
     for key, *_ in METRICS:
         fields += [f"{key}_median", f"{key}_mean", f"{key}_se"]
     fields += ["train_minutes_median"]
@@ -308,6 +371,7 @@ def write_csv(t: dict) -> bytes:
     for r in t["rows"]:
         rec = {"row": r["row"], "method": r["method"], "settings": r["settings"],
                "seeds": " ".join(map(str, r["seeds"])),
+               "planned_seeds": " ".join(map(str, r["planned_seeds"])),
                "total_steps": "/".join(map(str, r["total_steps"])),
                "episodes": "/".join(map(str, r["episodes"])),
                "train_minutes_median": (f"{statistics.median(r['train_minutes']):.1f}"
@@ -329,6 +393,10 @@ def plot_success(t: dict) -> bytes:
     for i, r in enumerate(rows):
         vals = [100 * v for v in r["success_rate"]["values"] if v is not None]
         color = "tab:blue" if r["learned"] else "tab:gray"
+        if not vals:
+            ax.text(i, 2, "not run", rotation=90, ha="center", va="bottom", fontsize=8,
+                    color="0.4")
+            continue
         ax.bar(i, 100 * r["success_rate"]["median"], 0.6, color=color, alpha=0.35)
         ax.plot([i] * len(vals), vals, "o", color=color, ms=5, mec="k", mew=0.5)
     ax.set_xticks(range(len(rows)), [r["row"].replace("-crowdnav", "\n(CrowdNav)")

@@ -96,6 +96,7 @@ ppo:
   pas_coef: 0.1
   kl_coef: 0.00025
   est_coef: 0.0
+  rl_trains_encoder: false
   encoder_epochs: 1
   norm_refresh_stride: 4
   gt_vae: gt_vae.pt
