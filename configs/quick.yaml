@@ -6,8 +6,8 @@
 # One run took 39-78 min here, by machine (1M steps). Across twelve seeds its policies tested
 # 60.8-88.6% on the 500 test seeds, median 81.0% (obs-orca 82.4%): the seed moves the result
 # more than any change in docs/learning.md did. The quick policy (docs/results/pas_vae_quick) is
-# seed 9, the best of them by its selection score: 86.8% on the test seeds, 87.3% on 2000 fresh
-# ones.
+# seed 9, the best of them by its selection score: 86.4% on the test seeds on this machine type
+# (86.8% on the first one; docs/results/pas_vae_quick/README.md), 87.3% on 2000 fresh ones.
 # Networks, losses and env are the paper's; each change below says why (docs/learning.md has the
 # measurements).
 method: pas-vae

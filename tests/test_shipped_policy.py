@@ -1,5 +1,10 @@
-"""The shipped policy (docs/results/pas_vae) loads from a clean clone and replays its
-recorded test episodes: same outcome and length per seed as its committed episodes.csv."""
+"""The shipped policies (docs/results/pas_vae, pas_vae_quick, pas_vae_turtlebot) load from a
+clean clone and replay their recorded test episodes: on the first 100 test seeds, the same outcome
+and length per seed as the committed episodes.csv (a regression test of committed results).
+
+100 seeds, not a dozen: the quick policy's first evaluation, made on another machine, differed
+from a fresh run here in 10 of its 500 episodes, the first of them at seed 1042, which a replay of
+seeds 1000..1011 could not see (docs/results/pas_vae_quick/README.md)."""
 
 from __future__ import annotations
 
@@ -17,7 +22,9 @@ import pas
 pytest.importorskip("torch")
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "docs" / "results" / "pas_vae"
+RESULTS = ROOT / "docs" / "results"
+SHIPPED = ("pas_vae", "pas_vae_quick", "pas_vae_turtlebot")
+REPLAYED = 100  # test seeds 1000..1099
 
 
 def _rows(path: Path) -> dict[int, dict]:
@@ -25,27 +32,33 @@ def _rows(path: Path) -> dict[int, dict]:
         return {int(r["seed"]): r for r in csv.DictReader(fh)}
 
 
-def test_shipped_policy_replays_its_recorded_test_episodes(tmp_path):
-    recorded = _rows(SHIPPED / "episodes.csv")
-    episodes = 12  # seeds 1000..1011: nine successes, collisions in 1001, 1008 and 1010
-    out = tmp_path / "replay.json"
-    env = dict(os.environ, PYTHONPATH=str(Path(pas.__file__).resolve().parents[1]))
-    r = subprocess.run([sys.executable, "-m", "pas.evaluate", "--checkpoint", str(SHIPPED),
-                        "--episodes", str(episodes), "--threads", "1", "--no-is", "--out",
-                        str(out), "--episodes-csv", str(tmp_path / "replay.csv")],
-                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    replay = _rows(tmp_path / "replay.csv")
-    assert sorted(replay) == list(range(1000, 1000 + episodes))
-    # Here every episode replays exactly. Another CPU may round a convolution differently
-    # (oneDNN picks kernels by instruction set), and a crowd episode can amplify that, so up to
-    # two episodes may go their own way; a different or broken policy misses most of them.
-    same = [seed for seed, row in replay.items()
-            if (row["outcome"], row["steps"]) == (recorded[seed]["outcome"],
-                                                  recorded[seed]["steps"])
-            and abs(float(row["path_length_m"]) - float(recorded[seed]["path_length_m"])) < 1e-3]
-    assert len(same) >= episodes - 2, sorted(set(replay) - set(same))
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_policy_replays_its_recorded_test_episodes(name, tmp_path):
+    folder = RESULTS / name
+    recorded = _rows(folder / "episodes.csv")
+    result = json.loads((folder / "evaluation.json").read_text())
     # the folder's own result is the 500-episode run those rows come from
-    result = json.loads((SHIPPED / "evaluation.json").read_text())
     assert result["episodes"] == len(recorded) == 500
     assert result["successes"] == sum(r["outcome"] == "success" for r in recorded.values())
+    out = tmp_path / "replay.json"
+    env = dict(os.environ, PYTHONPATH=str(Path(pas.__file__).resolve().parents[1]))
+    r = subprocess.run([sys.executable, "-m", "pas.evaluate", "--checkpoint", str(folder),
+                        "--episodes", str(REPLAYED), "--num-envs", str(result["num_envs"]),
+                        "--threads", "1", "--no-is", "--quiet", "--out", str(out),
+                        "--episodes-csv", str(tmp_path / "replay.csv")],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    replay = _rows(tmp_path / "replay.csv")
+    assert sorted(replay) == list(range(1000, 1000 + REPLAYED))
+    differ = {seed: ((row["outcome"], row["steps"]),
+                     (recorded[seed]["outcome"], recorded[seed]["steps"]))
+              for seed, row in replay.items()
+              if (row["outcome"], row["steps"]) != (recorded[seed]["outcome"],
+                                                    recorded[seed]["steps"])
+              or abs(float(row["path_length_m"]) - float(recorded[seed]["path_length_m"])) > 1e-3}
+    assert not differ, (
+        f"{name}: {len(differ)} of {REPLAYED} episodes (seed: (now, committed)) differ from "
+        f"{folder / 'episodes.csv'}: {dict(list(differ.items())[:5])}. If the code changed on "
+        f"purpose, evaluate again with the command in {folder / 'README.md'} and commit the "
+        f"files; on another CPU, torch's kernels can round differently "
+        f"(docs/results/pas_vae_quick/README.md).")

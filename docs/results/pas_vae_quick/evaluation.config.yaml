@@ -1,4 +1,5 @@
 # resolved configuration (pas)
+schema_version: 2
 method: pas-vae
 env:
   scenario:
@@ -42,6 +43,11 @@ env:
     resolution: 0.1
     fov_radius: 3.0
     heading_aligned: false
+  detector:
+    miss_prob: 0.0
+    false_positives: 0.0
+    position_noise: 0.0
+    latency_steps: 0
   grid_source: scan
   obs_frames: 4
   gt_frames: 1
@@ -72,13 +78,13 @@ model:
   critic_hidden:
   - 128
   - 32
-  init_log_std: 0.0
-  privileged_critic: false
+  rl_features: false
 ppo:
   num_envs: 16
   num_steps: 32
   update_epochs: 5
   num_minibatches: 4
+  seq_len: 0
   clip_coef: 0.2
   clip_vloss: false
   vf_coef: 0.5
@@ -88,29 +94,17 @@ ppo:
   learning_rate: 0.0003
   adam_eps: 1.0e-05
   max_grad_norm: 0.5
-  norm_adv: true
-  target_kl: 0.0
   total_steps: 1000000
   pas_coef: 0.1
   kl_coef: 0.00025
   est_coef: 0.0
+  rl_trains_encoder: true
   encoder_epochs: 1
-  refresh_latents: false
   norm_refresh_stride: 4
   gt_vae: gt_vae.pt
   anneal_lr: true
   anneal_knee_frac: 0.75
   anneal_knee_lr: 3.0e-05
-  teacher: none
-  teacher_coef: 0.0
-  teacher_decay_steps: 0
-  bootstrap_timeouts: true
-  time_penalty: 0.0
-  log_std_schedule: learned
-  final_log_std: -1.2
-  encoder_init: ''
-  freeze_encoder: false
-  norm_reward: false
 pretrain:
   train_episodes: 1000
   val_episodes: 100
@@ -119,6 +113,8 @@ pretrain:
   val_seed_base: 200000
   test_seed_base: 300000
   epochs: 300
+  patience: 0
+  min_delta: 0.002
   batch_size: 16
   learning_rate: 0.001
   weight_decay: 1.0e-05
@@ -141,6 +137,5 @@ train:
   log_interval: 10
   val_interval: 30
   checkpoint_interval: 10
-  max_nonfinite: 10
+  async_collect: false
   keep_top: 12
-  ema_decay: 0.0
