@@ -80,3 +80,31 @@ def test_shipped_policy_exports_with_parity_on_real_observations(tmp_path):
     d_act, d_hid, spread = eager_vs_scripted(agent, torch.jit.load(str(out)), records)
     assert d_act <= E.PARITY_TOL and d_hid <= E.PARITY_TOL, (d_act, d_hid)
     assert spread > 0.05  # a trained policy's actions vary along an episode
+
+
+# What a re-export may change in the metadata: when and from which path it was made.
+EXPORT_VARIES = ("created_utc", "source_checkpoint")
+
+
+def test_committed_turtlebot_policy_is_what_its_checkpoint_exports(tmp_path):
+    """docs/results/pas_vae_turtlebot/policy.ts against a fresh export of the same folder: the
+    same weights and buffers and the same metadata, apart from EXPORT_VARIES. The file's sha256
+    differs between exports (the creation time is in the metadata, and TorchScript stores the
+    installed torch's source paths and a random serialization id), so the test compares content."""
+    from pas.deploy import export as E
+
+    shipped = RESULTS / "pas_vae_turtlebot"
+    out = tmp_path / "policy.ts"
+    r = _run("pas.export", "--checkpoint", str(shipped), "--out", str(out), "--parity-steps",
+             "8", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    sha, meta = E.verify_model_file(shipped / "policy.ts")  # its sha256 file matches
+    _, fresh = E.verify_model_file(out)
+    keep = [k for k in sorted(set(meta) | set(fresh)) if k not in EXPORT_VARIES + ("parity",)]
+    assert {k: meta.get(k) for k in keep} == {k: fresh.get(k) for k in keep}, (
+        "the committed policy.ts was exported by other code: export it again with the command in "
+        "docs/results/pas_vae_turtlebot/README.md")
+    a, b = torch.jit.load(str(shipped / "policy.ts")), torch.jit.load(str(out))
+    sa, sb = a.state_dict(), b.state_dict()
+    assert sa.keys() == sb.keys()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
