@@ -24,7 +24,7 @@ from pas.deploy import export as E  # noqa: E402
 from pas.deploy import lcm_msgs as M  # noqa: E402
 from pas.config import load_config  # noqa: E402
 from pas.deploy.infer import InferenceNode, PolicyRunner, action_to_command  # noqa: E402
-from pas.deploy.lcm_tools import start_hub, stop_process  # noqa: E402
+from pas.deploy.lcm_tools import free_port, start_hub, stop_process  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["model.channels=[8,16,16,16,8]", "model.latent_dim=16", "model.rnn_hidden=16",
@@ -208,3 +208,27 @@ def test_process_over_tcpq(goal_model):
         stop_process(hub)
     out = proc.stdout.read()
     assert "ready" in out and '"answered": 6' in out, out
+
+
+def test_started_before_its_hub_it_waits_quietly_and_connects(goal_model):
+    """roslaunch starts pas.infer and the hub together: until the hub listens, pas.infer waits
+    without LCM's "Connection refused" lines, then connects and becomes ready."""
+    hub = proc = None
+    port = free_port()
+    url = f"tcpq://127.0.0.1:{port}"
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "pas.infer", "--model", str(goal_model),
+                                 "--lcm-url", url], env=_env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+        time.sleep(2.0)  # pas.infer is up and polling the closed port
+        assert proc.poll() is None
+        hub, _ = start_hub(port)
+        lc = lcm.LCM(url)
+        cap = Capture(lc)
+        assert _wait(lc, lambda: any(h.state == 2 for h in cap.hbs), 60), "never ready"
+    finally:
+        stop_process(proc)
+        stop_process(hub)
+    out = proc.stdout.read()
+    assert "ready" in out, out
+    assert "refused" not in out.lower() and "unable to connect" not in out.lower(), out

@@ -47,6 +47,7 @@ import numpy as np
 
 from pas.deploy import lcm_msgs as M
 from pas.deploy.export import ModelFileError, verify_model_file
+from pas.deploy.lcm_tools import tcpq_accepts
 
 __all__ = ["PolicyRunner", "action_to_command", "check_expected", "is_late", "starts_over",
            "state_vector", "InferenceNode", "main"]
@@ -441,6 +442,10 @@ def main(argv=None) -> int:
     give_up = time.monotonic() + args.lcm_connect_timeout
     while True:  # the hub may come up after us (roslaunch starts everything together)
         try:
+            # A tcpq hub is asked first whether it listens, so that LCM itself never tries a
+            # closed port (it prints "Connection refused" to stderr on each try).
+            if not tcpq_accepts(args.lcm_url):
+                raise ConnectionRefusedError(f"nothing listens at {args.lcm_url}")
             lc = lcm.LCM(args.lcm_url)
             break
         except Exception as e:  # noqa: BLE001

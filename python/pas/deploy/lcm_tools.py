@@ -52,7 +52,7 @@ from pathlib import Path
 from pas.deploy import lcm_msgs as M
 from pas.resources import current_clone
 
-__all__ = ["free_port", "lcm_jar", "start_hub", "stop_process", "types_jar", "TcpqHub", "WireFaults",
+__all__ = ["free_port", "tcpq_accepts", "lcm_jar", "start_hub", "stop_process", "types_jar", "TcpqHub", "WireFaults",
            "main"]
 
 
@@ -81,6 +81,19 @@ def _ephemeral_low(default: int = 32768) -> int:
             return int(f.read().split()[0])
     except (OSError, ValueError, IndexError):
         return default
+
+
+def tcpq_accepts(url: str, timeout: float = 0.5) -> bool:
+    """Whether the hub of a ``tcpq://HOST:PORT`` URL accepts connections now (True for any other
+    provider, which needs no server)."""
+    if not url.startswith("tcpq://"):
+        return True
+    host, _, port = url[len("tcpq://"):].partition("?")[0].rpartition(":")
+    try:
+        with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False
 
 
 def free_port() -> int:
