@@ -173,6 +173,12 @@ class ModelConfig:
     rnn_hidden: int = _f(128, "GRU hidden size", lo=1)
     actor_hidden: int = _f(128, "actor MLP width", lo=1)
     critic_hidden: tuple = _f((128, 32), "critic MLP widths")
+    action_dist: str = _f("gaussian", "the action distribution: gaussian (upstream: N(mean, std) on "
+                          "the env's action, which the env clips to the robot's limits) or "
+                          "squashed (N on u, applied inside the limits as tanh of u times each "
+                          "limit, holonomic as the velocity change inside the acceleration disk, "
+                          "with the exact log-probability of the applied action)",
+                          choices=("gaussian", "squashed"))
     rl_features: bool = _f(False, "the policy also reads the same grids through a CNN of its own "
                            "(the FE methods' encoder) that only the RL losses train, beside the "
                            "VAE latent; with ppo.rl_trains_encoder false the latent stays the "

@@ -105,7 +105,7 @@ class RolloutCollector:
         storage.episode_start[step].copy_(self.episode_start)
         acted = model.step(grid_to_float(grid_codes), state, self.hidden, self.episode_start)
         self.hidden = acted["hidden"]
-        storage.actions[step].copy_(acted["action"])
+        storage.actions[step].copy_(acted["raw_action"])  # what the PPO pass evaluates
         storage.logprobs[step].copy_(acted["logprob"])
         storage.values[step].copy_(acted["value"])
         storage.latents[step].copy_(acted["x"])

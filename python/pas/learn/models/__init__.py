@@ -4,13 +4,15 @@ the recurrent actor-critic; ``build_model`` assembles the one a method needs."""
 from __future__ import annotations
 
 from pas.config import Config, ConfigError
+from pas.learn.models.actions import LimitSquash, squash_for
 from pas.learn.models.encoders import CNNFeatureExtractor, PaSEncoder
 from pas.learn.models.policy import OnRobotPolicy, RecurrentActorCritic
 from pas.learn.models.vae import GTVAE, Decoder, GaussianEncoder, elbo_loss, gaussian_kl
 
 __all__ = ["GTVAE", "Decoder", "GaussianEncoder", "PaSEncoder", "CNNFeatureExtractor",
            "RecurrentActorCritic", "OnRobotPolicy", "METHOD_MODELS", "build_model",
-           "input_channels", "state_dim", "elbo_loss", "gaussian_kl", "check_method"]
+           "input_channels", "state_dim", "elbo_loss", "gaussian_kl", "check_method", "LimitSquash",
+           "squash_for"]
 
 # method -> (model.encoder, model.grid_input, model.sequence) of the paper's table.
 METHOD_MODELS = {
@@ -76,4 +78,5 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
     return RecurrentActorCritic(encoder, state_dim(cfg), state_embed=m.state_embed,
                                 rnn_input=m.rnn_input, rnn_hidden=m.rnn_hidden,
                                 actor_hidden=m.actor_hidden, critic_hidden=m.critic_hidden,
-                                gt_vae=gt_vae, rl_encoder=rl_encoder)
+                                gt_vae=gt_vae, rl_encoder=rl_encoder,
+                                action_squash=squash_for(cfg))

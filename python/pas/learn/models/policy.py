@@ -6,6 +6,8 @@
     actor   f -> Linear 128, Tanh, Linear 128, Tanh -> Linear 2 = action mean (gain 1)
     critic  f -> Linear 128, Tanh, Linear 32, Tanh -> Linear 1
     actions ~ N(mean, exp(log_std)^2), log_std a state-independent parameter (init 0), no squashing
+    (``model.action_dist: squashed``: the sample u is mapped inside the robot's limits by
+    ``action_squash``, with the exact log-probability of the applied action; models/actions.py)
 
 With ``rl_encoder`` (``model.rl_features``) the policy reads [c, z] instead of z: c (N, 128) the
 same grids through a CNN of its own that only the RL losses train, beside the VAE latent. The
@@ -35,6 +37,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from pas.learn.models.actions import LimitSquash
 from pas.learn.models.vae import GTVAE, init_orthogonal
 
 __all__ = ["RecurrentActorCritic", "OnRobotPolicy", "ACTION_DIM"]
@@ -61,10 +64,12 @@ class RecurrentActorCritic(nn.Module):
     def __init__(self, encoder: nn.Module, state_dim: int, *, state_embed: int = 16,
                  rnn_input: int = 64, rnn_hidden: int = 128, actor_hidden: int = 128,
                  critic_hidden=(128, 32), init_log_std: float = 0.0,
-                 gt_vae: Optional[GTVAE] = None, rl_encoder: Optional[nn.Module] = None):
+                 gt_vae: Optional[GTVAE] = None, rl_encoder: Optional[nn.Module] = None,
+                 action_squash: Optional[LimitSquash] = None):
         super().__init__()
         self.encoder = encoder
         self.rl_encoder = rl_encoder
+        self.action_squash = action_squash
         self.is_gaussian = bool(encoder.is_gaussian)
         self.in_channels = int(encoder.in_channels)
         self.latent_dim = int(encoder.latent_dim)
@@ -189,19 +194,23 @@ class RecurrentActorCritic(nn.Module):
 
     def step(self, grid: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
              episode_start: torch.Tensor, deterministic: bool = False) -> dict:
-        """One acting step for a batch of envs. Returns action, logprob, value, hidden, noise,
-        the latent mean mu and sample z, and x, the policy's input."""
+        """One acting step for a batch of envs. Returns action (the env's), raw_action (the
+        distribution's sample, what the PPO pass evaluates; the action itself unless squashed),
+        logprob (of the applied action), value, hidden, noise, the latent mean mu and sample z,
+        and x, the policy's input."""
         z, mu, logvar, noise = self.latent(grid, deterministic=deterministic)
         x = self.reads(grid, z)
         f, h = self.core(x, state, hidden, episode_start)
         mean, value = self.heads(f)
-        if deterministic:
-            action = mean
-        else:
-            action = self.distribution(mean).sample()
-        logprob = self.distribution(mean).log_prob(action).sum(-1)
-        return {"action": action, "logprob": logprob, "value": value, "hidden": h,
-                "noise": noise, "mu": mu, "z": z, "x": x}
+        dist = self.distribution(mean)
+        raw = mean if deterministic else dist.sample()
+        logprob = dist.log_prob(raw).sum(-1)
+        action = raw
+        if self.action_squash is not None:
+            logprob = logprob - self.action_squash.log_det(raw)
+            action = self.action_squash(raw, state)
+        return {"action": action, "raw_action": raw, "logprob": logprob, "value": value,
+                "hidden": h, "noise": noise, "mu": mu, "z": z, "x": x}
 
     def value(self, grid, state, hidden, episode_start, noise=None) -> torch.Tensor:
         """V for one batch of observations (truncation bootstrap)."""
@@ -217,7 +226,8 @@ class RecurrentActorCritic(nn.Module):
 
         grid (T, B, C, H, W), state (T, B, S), hidden0 (B, H) the hidden state before step 0,
         episode_start (T, B) 1 where step t begins an episode (hidden reset before it),
-        actions (T, B, 2), noise (T, B, L) the latent noise drawn while acting (VAE encoders).
+        actions (T, B, 2) the raw actions (``step``'s raw_action), noise (T, B, L) the latent
+        noise drawn while acting (VAE encoders).
         latents (T, B, reads_dim): the policy's inputs x while acting; given, the encoders are
         skipped (no RL gradient reaches them) and z, mu, logvar come back as None.
         detach_latent: the policy acts on z as given (no RL gradient reaches the encoder); z, mu
@@ -237,8 +247,11 @@ class RecurrentActorCritic(nn.Module):
         feats = self.sequence_features(zs, state, hidden0, episode_start)
         mean, value = self.heads(feats.reshape(T * B, -1))
         dist = self.distribution(mean)
-        logprob = dist.log_prob(actions.reshape(T * B, -1)).sum(-1)
-        entropy = dist.entropy().sum(-1)
+        raw = actions.reshape(T * B, -1)
+        logprob = dist.log_prob(raw).sum(-1)
+        if self.action_squash is not None:
+            logprob = logprob - self.action_squash.log_det(raw)
+        entropy = dist.entropy().sum(-1)  # of the Gaussian on u when squashed
         return {"logprob": logprob.view(T, B), "entropy": entropy.view(T, B),
                 "value": value.view(T, B), "mean": mean.view(T, B, -1),
                 "z": z, "mu": mu, "logvar": logvar}
@@ -259,7 +272,8 @@ class OnRobotPolicy(nn.Module):
     """Exactly the deterministic on-robot computation, for TorchScript export.
 
     forward(grid (1, T, H, W) float values in {0, 0.5, 1}, state (1, S), hidden (1, rnn_hidden))
-    -> (action (1, 2) desired velocity before the env's / driver's limits, new hidden).
+    -> (action (1, 2) desired velocity before the env's / driver's limits, new hidden); with
+    ``model.action_dist: squashed`` the action is already inside them (models/actions.py).
     The last ``in_channels`` frames of `grid` are used (1 for the single-frame methods). The
     caller resets `hidden` to zeros at the start of an episode. Shares the agent's parameters and
     runs in eval mode (BatchNorm with running statistics, latent mean).
@@ -276,6 +290,7 @@ class OnRobotPolicy(nn.Module):
         self.rnn_out = model.rnn_out
         self.actor = model.actor
         self.action_mean = model.action_mean
+        self.action_squash = model.action_squash
         self.eval()
 
     def forward(self, grid: torch.Tensor, state: torch.Tensor,
@@ -288,4 +303,6 @@ class OnRobotPolicy(nn.Module):
         u = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=1)))
         out, h = self.gru(u.unsqueeze(0), hidden.unsqueeze(0))
         action = self.action_mean(self.actor(self.rnn_out(out[0])))
+        if self.action_squash is not None:
+            action = self.action_squash(action, state)
         return action, h[0]
