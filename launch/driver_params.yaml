@@ -67,3 +67,6 @@ max_goal_distance: 30.0                 # farther goals are rejected [m]
 
 # ---- diagnostics -----------------------------------------------------------------------------------
 latency_log: ""                         # CSV of scan -> cmd_vel latency per observation ("" = off)
+publish_receipts: true                  # ~receipts (sensor_msgs/TimeReference): one per input
+                                        # message and timer tick, in the order handled, for an
+                                        # exact replay of a recording (python -m pas.replay)

@@ -27,7 +27,7 @@
   <arg name="publish_detections" default="true" doc="fake robot publishes DR-SPAAM-like detections (default true; false: the driver's cluster detector)"/>
   <arg name="trace" default="" doc="fake robot ground-truth CSV (default empty: none)"/>
   <arg name="latency_log" default="" doc="driver latency CSV (default empty: none)"/>
-  <arg name="record_bag" default="" doc="record the driver's inputs (scan, dr_spaam_detections, odom, /tf, /tf_static, move_base_simple/goal) with rosbag record into this .bag file, an absolute path (nodes run in ROS_HOME), for python -m pas.replay (default empty: no recording)"/>
+  <arg name="record_bag" default="" doc="record the driver's inputs (scan, dr_spaam_detections, odom, /tf, /tf_static, move_base_simple/goal) and its receipt log (pas_driver/receipts) with rosbag record into this .bag file, an absolute path (nodes run in ROS_HOME), for python -m pas.replay (default empty: no recording)"/>
   <arg name="core_timing" default="false" doc="play the core env's episode of seed: the crowd steps at the core's 0.25 s with one scan per step, and the world holds until the first command (default false: 20 Hz crowd, 10 Hz scans, starts at once)"/>
   <arg name="holonomic" value="$(eval kinematics == 'holonomic')" doc="derived from kinematics, not settable"/>
   <arg name="max_linear_speed" default="$(eval 2.0 if holonomic else 0.5)" doc="driver and fake robot speed limit [m/s] (default 2.0 holonomic, 0.5 unicycle)"/>
@@ -68,7 +68,8 @@
   <node if="$(arg with_infer)" pkg="pas_ros" type="pas_infer" name="pas_infer" output="screen"
         args="--model $(arg model) --kinematics $(arg kinematics) --lcm-url tcpq://127.0.0.1:$(arg lcm_port)"/>
 
-  <!-- The driver's inputs as it subscribes to them (docs/deployment.md, "Replay"). -->
+  <!-- The driver's inputs as it subscribes to them, and its receipt log, the order in which it
+       handled them (docs/deployment.md, "Replay"). -->
   <node if="$(eval record_bag != '')" pkg="rosbag" type="record" name="record_driver_inputs"
-        args="--tcpnodelay -O $(arg record_bag) scan dr_spaam_detections odom /tf /tf_static move_base_simple/goal"/>
+        args="--tcpnodelay -O $(arg record_bag) scan dr_spaam_detections odom /tf /tf_static move_base_simple/goal pas_driver/receipts"/>
 </launch>

@@ -18,7 +18,7 @@
   <arg name="detections" default="/dr_spaam_detections" doc="DR-SPAAM's PoseArray (default /dr_spaam_detections; without it the driver's cluster detector is used)"/>
   <arg name="with_infer" default="true" doc="start pas.infer here (default true; false: start it yourself with --kinematics unicycle)"/>
   <arg name="latency_log" default="" doc="driver latency CSV (default empty: none)"/>
-  <arg name="record_bag" default="" doc="record the driver's inputs (the scan, odom and detections topics above, /tf, /tf_static, move_base_simple/goal) with rosbag record into this .bag file, an absolute path (nodes run in ROS_HOME), for python -m pas.replay (default empty: no recording)"/>
+  <arg name="record_bag" default="" doc="record the driver's inputs (the scan, odom and detections topics above, /tf, /tf_static, move_base_simple/goal) and its receipt log (pas_driver/receipts) with rosbag record into this .bag file, an absolute path (nodes run in ROS_HOME), for python -m pas.replay (default empty: no recording)"/>
 
   <node pkg="pas_ros" type="pas_lcm_hub" name="lcm_hub" args="$(arg lcm_port)" required="true"/>
 
@@ -37,7 +37,8 @@
   <node if="$(arg with_infer)" pkg="pas_ros" type="pas_infer" name="pas_infer" output="screen"
         args="--model $(arg model) --kinematics unicycle --lcm-url tcpq://127.0.0.1:$(arg lcm_port)"/>
 
-  <!-- The driver's inputs as it subscribes to them (docs/deployment.md, "Replay"). -->
+  <!-- The driver's inputs as it subscribes to them, and its receipt log, the order in which it
+       handled them (docs/deployment.md, "Replay"). -->
   <node if="$(eval record_bag != '')" pkg="rosbag" type="record" name="record_driver_inputs"
-        args="--tcpnodelay -O $(arg record_bag) $(arg scan) $(arg odom) $(arg detections) /tf /tf_static move_base_simple/goal"/>
+        args="--tcpnodelay -O $(arg record_bag) $(arg scan) $(arg odom) $(arg detections) /tf /tf_static move_base_simple/goal pas_driver/receipts"/>
 </launch>

@@ -1,28 +1,33 @@
 """Offline replay equals the live driver (an align test), and its commands are the policy's.
 
 The simulated chain runs with real processes: roscore on 127.0.0.1, launch/sim.launch (fake
-robot, pas_driver, tcpq hub) with ``record_bag:=`` (rosbag record of the driver's inputs), and
-pas.infer on the scripted goal-seeker policy, started by the test. A goal is given once the
-recorder is subscribed, half a scan period after a scan (so that the driver and the recorder
-agree on which scans came after it). The test listens on LCM to every observation the driver
-sends and every command pas.infer answers, until the robot has reached the goal. Then
-``python -m pas.replay`` rebuilds the observations from the bag through the driver's own code
-(pas_replay) and runs the policy on them:
+robot, pas_driver, tcpq hub) with ``record_bag:=`` (rosbag record of the driver's inputs and its
+receipt log), and pas.infer on the scripted goal-seeker policy, started by the test. A goal is
+given once the recorder is connected to every input and to the receipt log. The test listens on
+LCM to every observation the driver sends and every command pas.infer answers, until the robot
+has reached the goal. Then ``python -m pas.replay`` rebuilds the observations from the bag
+through the driver's own code (pas_replay, in the driver's receipt order) and runs the policy on
+them:
 
 - the rebuilt observations equal the live ones value for value (seq, stamp, episode, pose,
-  velocity, goal, geometry, every grid cell), in the same number;
+  velocity, goal, geometry, every grid cell), in the same number, and every receipt of the log
+  found its message;
 - commands.csv equals the policy run here on those observations, and pas.infer's live answers;
 - the animation has one frame per observation.
 
 Negative control: the same bag with the scan of one observation removed gives another stream,
-and the comparison says where. Order control: the same bag with every PoseArray moved to just
-after its scan gives the live stream (a due scan waits for its detections). Every process is stopped by PID (process group) in a finally
-block.
+the comparison says where, and the summary counts the receipt without its message. Order
+control: the same bag with the recorder's receipt times of every input shuffled by up to 40 ms
+and every PoseArray moved to just after its scan still gives the live stream (the receipts
+decide the order and the times); without the receipt log the same bag replays in its own
+order, says so, and gives another stream. Every process is stopped by PID (process group) in a
+finally block.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import subprocess
@@ -50,11 +55,12 @@ pytest.importorskip("torch")
 from pas.deploy import lcm_msgs as M  # noqa: E402
 from pas.deploy.infer import PolicyRunner, action_to_command  # noqa: E402
 from pas.deploy.lcm_tools import free_port, stop_process  # noqa: E402
-from pas.deploy.replay import (DEFAULT_PARAMS, driver_arguments,  # noqa: E402
+from pas.deploy.replay import (DEFAULT_PARAMS, driver_arguments, order_note,  # noqa: E402
                                read_observation_log, rebuild_observations)
 from test_ros_chain import _connect, _stop_group, start_roscore  # noqa: E402
 
 RECORDER = "/record_driver_inputs"  # the rosbag record node of the launch files
+RECEIPTS = "/pas_driver/receipts"   # the driver's receipt log ("pas_driver/receipts" in the bag)
 INPUTS = ["/scan", "/dr_spaam_detections", "/odom", "/tf", "/tf_static",
           "/move_base_simple/goal"]
 PERSON_RADIUS = "0.35"  # sim.launch's value for the holonomic robot
@@ -63,7 +69,7 @@ FIELDS = ["seq", "utime", "episode_id", "kinematics", "x", "y", "theta", "vx", "
           "num_cells"]
 
 # Publishes one goal at the origin in map, 50 ms (half a scan period) after a scan, once both
-# the driver and the recorder are connected; run with Debian's rospy.
+# the driver and the recorder are connected to it; run with Debian's rospy.
 GOAL_AFTER_SCAN = """
 import sys, time, rospy
 from geometry_msgs.msg import PoseStamped
@@ -95,27 +101,57 @@ with rosbag.Bag(sys.argv[2], "w") as out:
         out.write(topic, msg, t)
 """
 
-# Copies the bag with every PoseArray moved to 1 us after the scan of its stamp (a detector that
-# answers after its scan, as DR-SPAAM does), the rest unchanged.
-DETECTIONS_LATE = """
-import sys, rosbag, rospy
-msgs = list(rosbag.Bag(sys.argv[1]).read_messages())
+# Copies the bag with the recorder's order and times of the inputs changed, the receipt log
+# (argv[3]) unchanged: every input's receipt time moved by a random offset within +-40 ms
+# (seeded), then every PoseArray to 1 us after the scan of its stamp (a detector that answers
+# after its scan, as DR-SPAAM does). Prints how many PoseArrays moved, and how many neighbours
+# in the new order (of different topics) the recorder had received the other way round.
+SHUFFLE_INPUTS = """
+import random, sys, rosbag, rospy
+rng = random.Random(7)
+msgs = [[topic, m, t] for topic, m, t in rosbag.Bag(sys.argv[1]).read_messages()]
+inputs = [i for i, (topic, m, t) in enumerate(msgs) if topic != sys.argv[3]]
+for i in inputs:
+    msgs[i][2] += rospy.Duration(0, rng.randrange(-40000000, 40000000))
 scan_time = {m.header.stamp: t for topic, m, t in msgs if topic.lstrip("/") == "scan"}
 moved = 0
+for entry in msgs:
+    if entry[0].lstrip("/") == "dr_spaam_detections" and entry[1].header.stamp in scan_time:
+        entry[2], moved = scan_time[entry[1].header.stamp] + rospy.Duration(0, 1000), moved + 1
+order = sorted(inputs, key=lambda i: msgs[i][2])
+swapped = sum(a > b and msgs[a][0] != msgs[b][0] for a, b in zip(order, order[1:]))
 with rosbag.Bag(sys.argv[2], "w") as out:
     for topic, m, t in msgs:
-        if topic.lstrip("/") == "dr_spaam_detections" and m.header.stamp in scan_time:
-            t, moved = scan_time[m.header.stamp] + rospy.Duration(0, 1000), moved + 1
         out.write(topic, m, t)
-print(moved)
+print(moved, swapped)
+"""
+
+# Copies the bag without the topic argv[3] (a bag recorded before the driver had a receipt log).
+DROP_TOPIC = """
+import sys, rosbag
+with rosbag.Bag(sys.argv[2], "w") as out:
+    for topic, msg, t in rosbag.Bag(sys.argv[1]).read_messages():
+        if topic != sys.argv[3]:
+            out.write(topic, msg, t)
 """
 
 
-def _recorder_subscribed(master: str) -> bool:
-    """Whether the recorder is subscribed to every driver input (ROS master API)."""
-    _, _, state = xmlrpc.client.ServerProxy(master).getSystemState("/replay_test")
+def _recorder_connected(master: str) -> bool:
+    """Whether the recorder is subscribed to every driver input and connected to the publishers
+    of all but the goal (whose publisher the goal script waits for) and of the receipt log (ROS
+    master and slave APIs: getBusInfo lists [id, publisher, direction, transport, topic,
+    connected, ...])."""
+    api = xmlrpc.client.ServerProxy(master)
+    _, _, state = api.getSystemState("/replay_test")
     subs = {topic: nodes for topic, nodes in state[1]}
-    return all(RECORDER in subs.get(t, []) for t in INPUTS)
+    if not all(RECORDER in subs.get(t, []) for t in INPUTS + [RECEIPTS]):
+        return False
+    code, _, uri = api.lookupNode("/replay_test", RECORDER)
+    if code != 1:
+        return False
+    links = xmlrpc.client.ServerProxy(uri).getBusInfo("/replay_test")[2]
+    inbound = {link[4] for link in links if link[2] == "i" and link[5]}
+    return set(INPUTS[:-1] + [RECEIPTS]) <= inbound
 
 
 @pytest.fixture(scope="module")
@@ -159,8 +195,8 @@ def recorded(tmp_path_factory):
 
         lc.subscribe(M.CMD_CHANNEL, on_cmd)
         end = time.monotonic() + 40
-        while 2 not in ready or not _recorder_subscribed(master):
-            assert time.monotonic() < end, "pas.infer not ready or the recorder not subscribed"
+        while 2 not in ready or not _recorder_connected(master):
+            assert time.monotonic() < end, "pas.infer not ready or the recorder not connected"
             assert procs["launch"].poll() is None, (tmp / "launch.log").read_text()[-2000:]
             lc.handle_timeout(100)
         procs["goal"] = subprocess.Popen([ROS_PYTHON, "-c", GOAL_AFTER_SCAN], env=env,
@@ -210,6 +246,10 @@ def test_replay_equals_live_driver_and_policy(recorded):
                        env=dict(os.environ, PYTHONPATH=str(ROOT / "python")),
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-3000:]
+    summary = json.loads((out / "replay.json").read_text())["pas_replay"]
+    assert summary["order"] == "receipts" and "not exact" not in r.stderr, r.stderr[-3000:]
+    assert summary["unmatched_receipts"] == "0" and summary["missed_receipts"] == "0"
+    assert int(summary["ticks"]) > 0
     replayed = [st.obs for st in read_observation_log(out / "observations.lcmlog")]
     assert mismatch(live, replayed) == ""
     # Commands: the policy on the rebuilt observations, and what pas.infer answered live.
@@ -235,27 +275,43 @@ def test_dropped_scan_changes_the_stream(recorded):
     assert r.returncode == 0, r.stderr[-2000:]
     out = tmp / "cut_out"
     out.mkdir()
-    args = driver_arguments(model, DEFAULT_PARAMS, [f"person_radius={PERSON_RADIUS}"])
+    args = driver_arguments(model, ROOT / DEFAULT_PARAMS, [f"person_radius={PERSON_RADIUS}"])
     steps, cut_summary = rebuild_observations(cut, out, PKG / "pas_replay", args)
     full, full_summary = rebuild_observations(bag, out, PKG / "pas_replay", args)
     scans = [int(s["messages"][s["topics"]["scan"]]) for s in (cut_summary, full_summary)]
     assert scans[0] == scans[1] - 1
+    # The driver's receipt of that scan names a message the bag no longer has.
+    assert cut_summary["unmatched_receipts_by_input"] == {"scan": "1"}
+    assert "1 of the driver's" in order_note(cut_summary)
     assert mismatch(live, [st.obs for st in full]) == ""
     why = mismatch(live, [st.obs for st in steps])
     assert why.startswith("observation 3:") and "utime" in why, why
 
 
-def test_detections_after_their_scan_change_nothing(recorded):
-    """The bag with every PoseArray arriving just after its scan gives the live stream: a due scan
-    waits for the detections of its stamp (else it would paint the previous scan's people)."""
+def test_the_receipts_decide_the_order(recorded):
+    """The bag with the recorder's order and times of the inputs shuffled (within 40 ms, and
+    every PoseArray after its scan) gives the live stream: the driver's receipts decide the
+    order, the times and the ticks. The same bag without the log replays in its own order, says
+    so, and gives another stream (the shuffle matters)."""
     live, _, bag, model, tmp = recorded
-    late = tmp / "late.bag"
-    r = subprocess.run([ROS_PYTHON, "-c", DETECTIONS_LATE, str(bag), str(late)],
-                       capture_output=True, text=True, timeout=60)
+    shuffled, old = tmp / "shuffled.bag", tmp / "shuffled_no_receipts.bag"
+    r = subprocess.run([ROS_PYTHON, "-c", SHUFFLE_INPUTS, str(bag), str(shuffled),
+                        RECEIPTS.lstrip("/")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert int(r.stdout) >= len(live), "fewer PoseArrays moved than observations"
-    out = tmp / "late_out"
+    moved, swapped = map(int, r.stdout.split())
+    assert moved >= len(live), "fewer PoseArrays moved than observations"
+    assert swapped >= 50, f"only {swapped} messages changed order"
+    args = driver_arguments(model, ROOT / DEFAULT_PARAMS, [f"person_radius={PERSON_RADIUS}"])
+    out = tmp / "shuffled_out"
     out.mkdir()
-    args = driver_arguments(model, DEFAULT_PARAMS, [f"person_radius={PERSON_RADIUS}"])
-    steps, _ = rebuild_observations(late, out, PKG / "pas_replay", args)
+    steps, summary = rebuild_observations(shuffled, out, PKG / "pas_replay", args)
+    assert summary["order"] == "receipts" and order_note(summary) is None, summary
     assert mismatch(live, [st.obs for st in steps]) == ""
+
+    r = subprocess.run([ROS_PYTHON, "-c", DROP_TOPIC, str(shuffled), str(old),
+                        RECEIPTS.lstrip("/")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]
+    steps, summary = rebuild_observations(old, out, PKG / "pas_replay", args)
+    assert summary["order"] == "bag" and "receipts" not in summary["topics"], summary
+    assert "recorder's order" in order_note(summary)
+    assert mismatch(live, [st.obs for st in steps]) != ""

@@ -3,7 +3,8 @@
 #
 #   pas_deploy        pure code, no ROS: safety gate, scan -> grid stack conversion, laser-cluster
 #                     person detector, guarded LCM decoders (core + generated pas_lcm headers),
-#                     the policy file's geometry (model_metadata)
+#                     the policy file's geometry (model_metadata), the replay's order
+#                     from the driver's receipt log (receipt_log)
 #   pas_deploy_tests  GoogleTest suite of pas_deploy (when GTest is found)
 #   pas_driver_lib    the driver's code: ObservationStream (inputs -> observations) and the ROS
 #                     I/O class Driver                      } when roscpp, tf2_ros, sensor_msgs,
@@ -22,6 +23,7 @@ add_library(pas_deploy STATIC
   src/cluster_detector.cc
   src/lcm_guard.cc
   src/model_metadata.cc
+  src/receipt_log.cc
 )
 target_include_directories(pas_deploy PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(pas_deploy PUBLIC pas_core pas_lcm_cpp)
@@ -35,6 +37,7 @@ if(GTest_FOUND AND PAS_BUILD_TESTS)
     tests/cluster_detector_test.cc
     tests/lcm_guard_test.cc
     tests/model_metadata_test.cc
+    tests/receipt_log_test.cc
   )
   target_link_libraries(pas_deploy_tests PRIVATE pas_deploy GTest::gtest GTest::gtest_main)
   include(GoogleTest)

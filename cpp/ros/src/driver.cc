@@ -16,6 +16,9 @@
 
 #include <geometry_msgs/Twist.h>
 #include <nav_msgs/OccupancyGrid.h>
+#include <sensor_msgs/TimeReference.h>
+
+#include "pas_ros/receipt_log.h"
 
 namespace pas_ros {
 
@@ -147,6 +150,7 @@ DriverParams DriverParams::read(const Source& src) {
   src.get("goal_tolerance", p.goal_tolerance);
   src.get("max_goal_distance", p.max_goal_distance);
   src.get("latency_log", p.latency_log);
+  src.get("publish_receipts", p.publish_receipts);
   src.get("lcm_connect_timeout", p.lcm_connect_timeout);
   p.validate();
   return p;
@@ -262,6 +266,9 @@ Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
   }
   cmd_pub_ = nh_.advertise<geometry_msgs::Twist>("cmd_vel", 10);
   grid_pub_ = pnh_.advertise<nav_msgs::OccupancyGrid>("grid", 2);
+  // Deep enough for a recorder a second behind (about 80 receipts a second in sim.launch).
+  if (p_.publish_receipts)
+    receipt_pub_ = pnh_.advertise<sensor_msgs::TimeReference>("receipts", 200);
   scan_sub_ = nh_.subscribe("scan", 5, &Driver::on_scan, this, ros::TransportHints().tcpNoDelay());
   det_sub_ = nh_.subscribe("detections", 5, &Driver::on_detections, this,
                            ros::TransportHints().tcpNoDelay());
@@ -388,33 +395,66 @@ void Driver::lcm_loop() {
 
 void Driver::on_odom(const nav_msgs::Odometry::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mu_);
-  stream_.on_odom(msg, now());
+  const auto at = now();
+  stream_.on_odom(msg, at);
+  note_receipt_locked(receipt::kOdom, msg->header.stamp, at);
 }
 
 void Driver::on_detections(const geometry_msgs::PoseArray::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mu_);
-  stream_.on_detections(msg, now());
+  const auto at = now();
+  stream_.on_detections(msg, at);
+  note_receipt_locked(receipt::kDetections, msg->header.stamp, at);
 }
 
 void Driver::on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg) {
   const auto base = stream_.lookup(p_.base_frame);
   std::lock_guard<std::mutex> lock(mu_);
-  stream_.on_goal(msg, base, now());
+  const auto at = now();
+  stream_.on_goal(msg, base, at);
+  note_receipt_locked(receipt::kGoal, msg->header.stamp, at);
 }
+
+namespace {
+
+// What a receipt names a TF message by: its first transform's stamp.
+ros::Time tf_stamp(const tf2_msgs::TFMessage& msg) {
+  return msg.transforms.empty() ? ros::Time() : msg.transforms.front().header.stamp;
+}
+
+}  // namespace
 
 void Driver::on_tf(const ros::MessageEvent<const tf2_msgs::TFMessage>& ev) {
   std::lock_guard<std::mutex> lock(mu_);
-  stream_.on_tf(*ev.getConstMessage(), false, ev.getPublisherName(), now());
+  const auto at = now();
+  stream_.on_tf(*ev.getConstMessage(), false, ev.getPublisherName(), at);
+  note_receipt_locked(receipt::kTf, tf_stamp(*ev.getConstMessage()), at);
 }
 
 void Driver::on_tf_static(const ros::MessageEvent<const tf2_msgs::TFMessage>& ev) {
   std::lock_guard<std::mutex> lock(mu_);
-  stream_.on_tf(*ev.getConstMessage(), true, ev.getPublisherName(), now());
+  const auto at = now();
+  stream_.on_tf(*ev.getConstMessage(), true, ev.getPublisherName(), at);
+  note_receipt_locked(receipt::kTfStatic, tf_stamp(*ev.getConstMessage()), at);
 }
 
 void Driver::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg) {
   std::lock_guard<std::mutex> lock(mu_);
-  stream_.on_scan(msg, now());
+  const auto at = now();
+  stream_.on_scan(msg, at);
+  note_receipt_locked(receipt::kScan, msg->header.stamp, at);
+}
+
+void Driver::note_receipt_locked(const char* input, const ros::Time& stamp,
+                                 const ObservationStream::Now& at) {
+  if (!p_.publish_receipts) return;
+  // Numbered even when nobody listens: a recorder that subscribes late sees how many it missed.
+  sensor_msgs::TimeReference r;
+  r.header.seq = ++receipt_seq_;
+  r.header.stamp = at.ros;
+  r.time_ref = stamp;
+  r.source = input;
+  receipt_pub_.publish(r);
 }
 
 void Driver::send_observation_locked(const ObservationStream::Observation& ob) {
@@ -541,9 +581,10 @@ void Driver::publish_locked(double now) {
 void Driver::on_timer(const ros::WallTimerEvent&) {
   const auto base = stream_.lookup(p_.base_frame);
   std::lock_guard<std::mutex> lock(mu_);
-  const double now = steady_now();
-  stream_.on_tick(base, {now, ros::Time::now()});
-  publish_locked(now);
+  const auto at = now();
+  stream_.on_tick(base, at);
+  note_receipt_locked(receipt::kTick, ros::Time(), at);
+  publish_locked(at.steady);
 }
 
 }  // namespace pas_ros

@@ -1,22 +1,30 @@
 // pas_replay: a rosbag of pas_driver's inputs -> the observations the driver makes of them.
 //
 //   pas_replay BAG OUT.lcmlog [--summary FILE.json] [--scan TOPIC] [--odom TOPIC]
-//              [--detections TOPIC] [--goal TOPIC] [_name:=value ...]
+//              [--detections TOPIC] [--goal TOPIC] [--receipts TOPIC] [_name:=value ...]
 //
-// The messages go, in the bag's receipt order, to the driver's own ObservationStream
-// (observation_stream.h), with each message's receipt time as the steady clock and as ROS time;
-// the driver's timer (publish_rate) ticks on that clock between them; TF comes from the bag's
-// /tf and /tf_static into a buffer with the driver's cache length. Parameters are the driver's,
+// The messages go to the driver's own ObservationStream (observation_stream.h); TF comes from
+// the bag's /tf and /tf_static into a buffer with the driver's cache length. When the bag holds
+// the driver's receipt log (~receipts, receipt_log.h), they go in the driver's order, each at
+// the driver's receipt time as the steady clock and as ROS time, with the driver's timer ticks
+// from the log: each receipt names its message by input and stamp (plan_from_receipts says how
+// it is matched and what is counted when it is not). A bag without the log (recorded before the
+// driver had one) replays as before: the recorder's order and receipt times, with the timer
+// (publish_rate) ticking on that clock between them. Parameters are the driver's,
 // given as rosrun gives them (`_model:=policy.ts _person_radius:=0.35`, typed as roscpp types
 // them: int, else double, else true/false, else string) and read by DriverParams::read, so a
 // model sets the grid as it does for pas_driver. Topics are found by type (LaserScan, Odometry,
-// PoseArray, PoseStamped); --scan etc. name one when a bag holds several of a type.
+// PoseArray, PoseStamped, and TimeReference for the log); --scan etc. name one when a bag holds
+// several of a type.
 //
 // OUT.lcmlog: an LCM event log, one event per observation on the observation channel
 // (PAS_OBSERVATION), the encoded observation_t, timestamped with the receipt time [us] of the
 // message that completed it; written to OUT.lcmlog.tmp, then renamed. --summary: JSON (every
-// value a string) of the topics used, message counts per topic, observations, episodes,
-// rejected scans and goals, first and last receipt time [s].
+// value a string) of the topics used, the messages fed per topic, observations, episodes,
+// rejected scans and goals, first and last receipt time [s], and the order: "receipts" with
+// the log's counts (receipts, ticks, unmatched_receipts and by input, before_recording and
+// after_recording by input, missed_receipts, receipts_before_log, before_log and not_received
+// by input; see ReplayPlan), or "bag".
 // Exit status 2 with one line on stderr for a bad argument, an unreadable bag or a refused
 // parameter set.
 #include <cmath>
@@ -36,15 +44,21 @@
 #include <lcm/lcm-cpp.hpp>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
+#include <sensor_msgs/TimeReference.h>
 #include <tf2_msgs/TFMessage.h>
 
 #include "pas_ros/driver.h"
 #include "pas_ros/observation_stream.h"
+#include "pas_ros/receipt_log.h"
 
 namespace {
 
 using pas_ros::DriverParams;
 using pas_ros::ObservationStream;
+using pas_ros::RecordedMessage;
+using pas_ros::ReplayPlan;
+using pas_ros::ReplayStep;
+namespace receipt = pas_ros::receipt;
 
 // rosrun-style `_name:=value` parameters, typed and read back as roscpp does (ros::param::init
 // and ros::param::get): a double is read as int by rounding, an int as double; bool and string
@@ -100,7 +114,8 @@ class ArgSource : public DriverParams::Source {
 
 struct Args {
   std::string bag, out, summary;
-  std::map<std::string, std::string> topic;  // role (scan, odom, detections, goal) -> topic
+  // role (scan, odom, detections, goal, receipts) -> topic
+  std::map<std::string, std::string> topic;
   ArgSource params;
 };
 
@@ -117,7 +132,8 @@ Args parse_args(int argc, char** argv) {
       if (i + 1 >= argc) throw std::invalid_argument(s + " needs a value");
       if (key == "summary")
         a.summary = argv[++i];
-      else if (key == "scan" || key == "odom" || key == "detections" || key == "goal")
+      else if (key == "scan" || key == "odom" || key == "detections" || key == "goal" ||
+               key == "receipts")
         a.topic[key] = argv[++i];
       else
         throw std::invalid_argument("unknown option " + s);
@@ -127,7 +143,8 @@ Args parse_args(int argc, char** argv) {
   }
   if (positional.size() != 2)
     throw std::invalid_argument("usage: pas_replay BAG OUT.lcmlog [--summary FILE] [--scan T] "
-                                "[--odom T] [--detections T] [--goal T] [_name:=value ...]");
+                                "[--odom T] [--detections T] [--goal T] [--receipts T] "
+                                "[_name:=value ...]");
   a.bag = positional[0];
   a.out = positional[1];
   return a;
@@ -140,7 +157,8 @@ std::map<std::string, std::string> assign_topics(rosbag::View& view,
       {"sensor_msgs/LaserScan", "scan"},
       {"nav_msgs/Odometry", "odom"},
       {"geometry_msgs/PoseArray", "detections"},
-      {"geometry_msgs/PoseStamped", "goal"}};
+      {"geometry_msgs/PoseStamped", "goal"},
+      {"sensor_msgs/TimeReference", "receipts"}};
   std::map<std::string, std::set<std::string>> found;
   for (const rosbag::ConnectionInfo* c : view.getConnections()) {
     const auto it = role_of_type.find(c->datatype);
@@ -169,6 +187,33 @@ boost::shared_ptr<T> as(const rosbag::MessageInstance& m) {
   return msg;
 }
 
+// What a receipt names a recorded message by (receipt_log.h): its header.stamp, a TF message's
+// first transform's.
+std::int64_t stamp_of(const rosbag::MessageInstance& m, const std::string& input) {
+  ros::Time t;
+  if (input == receipt::kTf || input == receipt::kTfStatic) {
+    const auto msg = as<tf2_msgs::TFMessage>(m);
+    if (!msg->transforms.empty()) t = msg->transforms.front().header.stamp;
+  } else if (input == receipt::kScan) {
+    t = as<sensor_msgs::LaserScan>(m)->header.stamp;
+  } else if (input == receipt::kOdom) {
+    t = as<nav_msgs::Odometry>(m)->header.stamp;
+  } else if (input == receipt::kDetections) {
+    t = as<geometry_msgs::PoseArray>(m)->header.stamp;
+  } else if (input == receipt::kGoal) {
+    t = as<geometry_msgs::PoseStamped>(m)->header.stamp;
+  }
+  return static_cast<std::int64_t>(t.toNSec());
+}
+
+void put_counts(boost::property_tree::ptree& sum, const std::string& key,
+                const std::map<std::string, std::int64_t>& counts) {
+  boost::property_tree::ptree child;
+  for (const auto& [name, n] : counts)
+    child.push_back({name, boost::property_tree::ptree(std::to_string(n))});
+  sum.add_child(key, child);
+}
+
 int run(const Args& args) {
   const DriverParams p = DriverParams::read(args.params);
   rosbag::Bag bag(args.bag, rosbag::bagmode::Read);
@@ -177,10 +222,35 @@ int run(const Args& args) {
   std::map<std::string, std::string> role_by_topic;
   for (const auto& [role, topic] : topics) role_by_topic[topic] = role;
 
+  // The bag: the recorded inputs (every other topic too, as input "": it moves the clock of a
+  // replay in the bag's order) and the driver's receipt log.
+  std::vector<rosbag::MessageInstance> messages;
+  std::vector<RecordedMessage> recorded;
+  std::vector<pas_ros::Receipt> receipts;
+  for (const rosbag::MessageInstance& m : view) {
+    const std::string& topic = m.getTopic();
+    const auto role = role_by_topic.find(topic);
+    if (role != role_by_topic.end() && role->second == "receipts") {
+      const auto r = as<sensor_msgs::TimeReference>(m);
+      receipts.push_back({r->source, static_cast<std::int64_t>(r->time_ref.toNSec()),
+                          static_cast<std::int64_t>(r->header.stamp.toNSec()), r->header.seq});
+      continue;
+    }
+    std::string input;
+    if (topic == "/tf" || topic == "/tf_static")
+      input = topic == "/tf" ? receipt::kTf : receipt::kTfStatic;
+    else if (role != role_by_topic.end())
+      input = role->second;
+    recorded.push_back({input, input.empty() ? 0 : stamp_of(m, input),
+                        static_cast<std::int64_t>(m.getTime().toNSec())});
+    messages.push_back(m);
+  }
+  const ReplayPlan plan = pas_ros::plan_from_receipts(
+      recorded, receipts, ros::Duration(1.0 / p.publish_rate).toNSec());
+
   const std::string tmp = args.out + ".tmp";
   std::int64_t written = 0;
   std::map<std::string, std::int64_t> counts;
-  double first = 0, last = 0;
   tf2::BufferCore tf;  // the default cache length, as pas_driver's
   {
     lcm::LogFile log(tmp, "w");
@@ -202,41 +272,34 @@ int run(const Args& args) {
     };
     ObservationStream stream(p, tf, hooks);
     ros::Time::init();
-    ros::Time t0, next_tick;
-    const ros::Duration tick(1.0 / p.publish_rate);
-    // Both of the driver's clocks are the bag's receipt time here.
+    ros::Time t0;
+    // Both of the driver's clocks are the step's time here.
     auto at = [&](const ros::Time& t) {
       now_ros = t;
-      ros::Time::setNow(t);  // rosconsole's throttled lines run on the bag's clock too
+      ros::Time::setNow(t);  // rosconsole's throttled lines run on the replay's clock too
       return ObservationStream::Now{(t - t0).toSec(), t};
     };
-    for (const rosbag::MessageInstance& m : view) {
-      const ros::Time t = m.getTime();
-      if (t0.isZero()) {
-        t0 = t;
-        next_tick = t + tick;
-        first = t.toSec();
-      }
-      for (; next_tick < t; next_tick += tick) {
-        const auto now = at(next_tick);
-        stream.on_tick(stream.lookup(p.base_frame), now);
-      }
-      last = t.toSec();
+    for (const ReplayStep& step : plan.steps) {
+      ros::Time t;
+      t.fromNSec(static_cast<std::uint64_t>(step.time));
+      if (t0.isZero()) t0 = t;
       const auto now = at(t);
-      const std::string& topic = m.getTopic();
-      if (topic == "/tf" || topic == "/tf_static") {
-        ++counts[topic];
-        stream.on_tf(*as<tf2_msgs::TFMessage>(m), topic == "/tf_static", m.getCallerId(), now);
+      if (step.message == ReplayStep::kTick) {
+        stream.on_tick(stream.lookup(p.base_frame), now);
         continue;
       }
-      const auto role = role_by_topic.find(topic);
-      if (role == role_by_topic.end()) continue;
-      ++counts[topic];
-      if (role->second == "scan")
+      const rosbag::MessageInstance& m = messages[step.message];
+      const std::string& input = recorded[step.message].input;
+      if (input.empty()) continue;
+      ++counts[m.getTopic()];
+      if (input == receipt::kTf || input == receipt::kTfStatic)
+        stream.on_tf(*as<tf2_msgs::TFMessage>(m), input == receipt::kTfStatic, m.getCallerId(),
+                     now);
+      else if (input == receipt::kScan)
         stream.on_scan(as<sensor_msgs::LaserScan>(m), now);
-      else if (role->second == "odom")
+      else if (input == receipt::kOdom)
         stream.on_odom(as<nav_msgs::Odometry>(m), now);
-      else if (role->second == "detections")
+      else if (input == receipt::kDetections)
         stream.on_detections(as<geometry_msgs::PoseArray>(m), now);
       else
         stream.on_goal(as<geometry_msgs::PoseStamped>(m), stream.lookup(p.base_frame), now);
@@ -244,6 +307,8 @@ int run(const Args& args) {
     if (!args.summary.empty()) {
       namespace pt = boost::property_tree;
       pt::ptree sum, by_role, by_topic;
+      const double first = plan.steps.empty() ? 0.0 : plan.steps.front().time * 1e-9;
+      const double last = plan.steps.empty() ? 0.0 : plan.steps.back().time * 1e-9;
       sum.put("bag", args.bag);
       sum.put("observations", written);
       sum.put("episodes", stream.episode_id());
@@ -256,6 +321,19 @@ int run(const Args& args) {
         by_topic.push_back({topic, pt::ptree(std::to_string(n))});
       sum.add_child("topics", by_role);
       sum.add_child("messages", by_topic);
+      sum.put("order", plan.from_receipts ? "receipts" : "bag");
+      if (plan.from_receipts) {
+        sum.put("receipts", plan.receipts);
+        sum.put("ticks", plan.ticks);
+        sum.put("unmatched_receipts", plan.unmatched_total());
+        put_counts(sum, "unmatched_receipts_by_input", plan.unmatched);
+        put_counts(sum, "before_recording", plan.before_recording);
+        put_counts(sum, "after_recording", plan.after_recording);
+        sum.put("missed_receipts", plan.missed_receipts);
+        sum.put("receipts_before_log", plan.receipts_before_log);
+        put_counts(sum, "before_log", plan.before_log);
+        put_counts(sum, "not_received", plan.not_received);
+      }
       pt::write_json(args.summary, sum);  // every value a string
     }
   }

@@ -3,12 +3,16 @@
     python -m pas.replay inputs.bag --model policy.ts --out DIR [--set person_radius=0.35]
 
 The bag is what ``record_bag:=`` in launch/sim.launch or launch/turtlebot2i.launch records: the
-driver's scan, detections, odometry, TF and goal. Three steps:
+driver's scan, detections, odometry, TF and goal, and its receipt log (``pas_driver/receipts``:
+the order in which it handled them, and when). Three steps:
 
-1. ``pas_replay`` (cpp/ros/tools/replay.cc, built beside pas_driver) feeds the messages in
-   receipt order, on the bag's clock, to the driver's own code (``ObservationStream``,
-   cpp/ros/src/observation_stream.cc): the observations are the ones pas_driver makes of these
-   inputs, from the same C++ code, not a second implementation. Its parameters: the YAML file
+1. ``pas_replay`` (cpp/ros/tools/replay.cc, built beside pas_driver) feeds the messages to the
+   driver's own code (``ObservationStream``, cpp/ros/src/observation_stream.cc) in the driver's
+   order at the driver's receipt times, with its timer ticks, as the receipt log says (a bag
+   without the log: in the recorder's order, on the bag's clock): the observations are the ones
+   pas_driver made of these inputs, from the same C++ code, not a second implementation. A
+   receipt whose message the bag lacks is skipped and counted, and said in one line: the replay
+   is then not exact from there on. Its parameters: the YAML file
    the launch files load (``--params``, default launch/driver_params.yaml), then ``--set
    NAME=VALUE`` (what a launch file or rosrun's ``_NAME:=VALUE`` sets, typed as rosrun types
    it), then the model's geometry, as the driver takes it from its ``model`` parameter.
@@ -51,7 +55,7 @@ from pas.resources import current_clone, find_data
 from pas.util import PasError, atomic_replace, atomic_write_bytes
 
 __all__ = ["ReplayStep", "find_replay_binary", "driver_arguments", "rebuild_observations",
-           "run_policy", "write_commands", "render_frames", "write_video", "main"]
+           "order_note", "run_policy", "write_commands", "render_frames", "write_video", "main"]
 
 DEFAULT_PARAMS = "launch/driver_params.yaml"  # found by pas.resources.find_data
 CSV_COLUMNS = ["receipt_time", "stamp", "obs_seq", "episode_id", "vx", "vy", "v", "omega"]
@@ -120,8 +124,9 @@ def driver_arguments(model: Path, params: Path, sets: list[str]) -> list[str]:
 
 def rebuild_observations(bag: Path, out: Path, binary: Path, driver_args: list[str],
                          topics: dict[str, str] | None = None) -> tuple[list[ReplayStep], dict]:
-    """Runs pas_replay on ``bag``; returns the observations in order and its summary. Writes
-    ``out``/observations.lcmlog, ``out``/pas_replay.log."""
+    """Runs pas_replay on ``bag``; returns the observations in order and its summary (strings;
+    ``order`` is ``receipts`` or ``bag``). Writes ``out``/observations.lcmlog,
+    ``out``/pas_replay.log. ``topics``: role (scan, odom, detections, goal, receipts) -> topic."""
     if not bag.is_file():
         raise PasError(f"{bag}: no such bag")
     log_path, summary_path = out / "observations.lcmlog", out / "pas_replay.json"
@@ -136,6 +141,28 @@ def rebuild_observations(bag: Path, out: Path, binary: Path, driver_args: list[s
     summary = json.loads(summary_path.read_text())
     summary_path.unlink()
     return read_observation_log(log_path), summary
+
+
+def order_note(summary: dict) -> str | None:
+    """One line when the replay may differ from what the driver made: no receipt log in the bag,
+    or receipts the bag has no message for, or receipts the recorder dropped; else None."""
+    if summary.get("order") != "receipts":
+        return ("the bag has no receipt log (pas_driver/receipts, recorded by record_bag:= since "
+                "the driver publishes it): messages in the recorder's order and times, which can "
+                "differ from the driver's where inputs arrive within milliseconds")
+    unmatched = int(summary.get("unmatched_receipts", 0))
+    missed = int(summary.get("missed_receipts", 0))
+    if not unmatched and not missed:
+        return None
+    by_input = summary.get("unmatched_receipts_by_input") or {}
+    what = []
+    if unmatched:
+        what.append(f"{unmatched} of the driver's {summary.get('receipts')} receipts name a "
+                    "message the bag lacks (" +
+                    ", ".join(f"{k} {v}" for k, v in sorted(by_input.items())) + ")")
+    if missed:
+        what.append(f"{missed} receipts were not recorded")
+    return "; ".join(what) + ": the replay is not exact from the first of them on"
 
 
 def read_observation_log(path: Path) -> list[ReplayStep]:
@@ -255,7 +282,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a driver parameter as the launch file set it, e.g. person_radius=0.35 "
                         "(sim.launch, holonomic); repeatable")
-    for role in ("scan", "odom", "detections", "goal"):
+    for role in ("scan", "odom", "detections", "goal", "receipts"):
         p.add_argument(f"--{role}-topic", default=None,
                        help=f"the {role} topic, when the bag has several of its type")
     p.add_argument("--video", choices=("gif", "mp4", "none"), default="gif",
@@ -272,11 +299,15 @@ def main(argv=None) -> int:
         runner = PolicyRunner(model, threads=1)
     except ModelFileError as e:
         raise PasError(f"refusing the model: {e}") from None
-    topics = {r: getattr(args, f"{r}_topic") for r in ("scan", "odom", "detections", "goal")
+    topics = {r: getattr(args, f"{r}_topic")
+              for r in ("scan", "odom", "detections", "goal", "receipts")
               if getattr(args, f"{r}_topic")}
     driver_args = driver_arguments(model, find_data(args.params), args.set)
     steps, summary = rebuild_observations(bag, out, find_replay_binary(args.replay_bin),
                                           driver_args, topics)
+    note = order_note(summary)
+    if note:
+        print(f"pas.replay: {note}", file=sys.stderr)
     runner.warm_up(20)  # as pas.infer does before its first answer
     run_policy(runner, steps)
     write_commands(out / "commands.csv", steps)
@@ -293,8 +324,10 @@ def main(argv=None) -> int:
               "files": ["observations.lcmlog", "commands.csv", "pas_replay.log"] +
                        ([video.name] if video else [])}
     atomic_write_bytes(out / "replay.json", (json.dumps(report, indent=1) + "\n").encode())
+    order = ("the driver's receipt order" if summary.get("order") == "receipts"
+             else "the recorder's order")
     print(f"pas.replay: {len(steps)} observations from {bag.name} "
-          f"({summary.get('observations')} by the driver's code, episodes "
+          f"({summary.get('observations')} by the driver's code in {order}, episodes "
           f"{report['episodes']}), commands in {out / 'commands.csv'}"
           + (f", animation {video}" if video else ""), file=sys.stderr)
     return 0

@@ -4,7 +4,9 @@
 // DR-SPAAM's /dr_spaam_detections), odom (nav_msgs/Odometry), move_base_simple/goal
 // (geometry_msgs/PoseStamped), /tf and /tf_static (for map -> base_link and map -> laser frame;
 // on the same callback queue as the rest, not a tf2_ros listener thread).
-// Publishes: cmd_vel (geometry_msgs/Twist), ~grid (nav_msgs/OccupancyGrid, the newest O_t).
+// Publishes: cmd_vel (geometry_msgs/Twist), ~grid (nav_msgs/OccupancyGrid, the newest O_t),
+// ~receipts (sensor_msgs/TimeReference, one per input message and timer tick in the order they
+// were handled: the receipt log of receipt_log.h, which pas_replay follows).
 // LCM: observation_t out, velocity_cmd_t and heartbeat_t in (guarded decode).
 // Parameters: read once in DriverParams::from_ros, documented in launch/driver_params.yaml.
 // What the inputs make of the observations is ObservationStream (observation_stream.h), which
@@ -68,6 +70,7 @@ struct DriverParams {
   double goal_tolerance = 0.3;      // goal reached within this distance [m]
   double max_goal_distance = 30.0;  // farther goals are rejected [m]
   std::string latency_log;          // CSV of per-observation latencies ("" = none)
+  bool publish_receipts = true;     // the receipt log on ~receipts (receipt_log.h)
   std::string model;                // the policy file: its metadata sets the policy input
 
   // Where read() finds a parameter: the ROS parameter server (from_ros, pas_driver) or
@@ -116,13 +119,16 @@ class Driver {
   std::string start_commands() const;  // how to start the hub and pas.infer for this driver
 
   void publish_locked(double now);     // gate output -> cmd_vel
+  // One receipt on ~receipts: `input` (a receipt:: name) with its stamp, handled at `at`.
+  void note_receipt_locked(const char* input, const ros::Time& stamp,
+                           const ObservationStream::Now& at);
   // stream_'s observation: out on LCM (when the link is up) and ~grid, noted by the gate.
   void send_observation_locked(const ObservationStream::Observation& ob);
 
   DriverParams p_;
   ros::NodeHandle nh_, pnh_;
   ros::Subscriber scan_sub_, det_sub_, odom_sub_, goal_sub_, tf_sub_, tf_static_sub_;
-  ros::Publisher cmd_pub_, grid_pub_;
+  ros::Publisher cmd_pub_, grid_pub_, receipt_pub_;
   ros::WallTimer timer_;
   tf2::BufferCore tf_buffer_;  // written by stream_.on_tf only, under mu_
   std::unique_ptr<lcm::LCM> lcm_;  // replaced by the LCM thread only, under mu_
@@ -134,6 +140,7 @@ class Driver {
   CommandGate gate_;
   ObservationStream stream_;
   std::int64_t last_answered_obs_ = 0;
+  std::uint32_t receipt_seq_ = 0;  // receipts published so far
   struct ObsTiming {
     ros::Time scan_stamp;
     double scan_receipt, sent;

@@ -3,8 +3,9 @@
 //
 // pas_driver (driver.cc) calls it from its subscriptions and timer, under its mutex, with the
 // steady clock and ROS time of the moment; pas_replay (tools/replay.cc) calls it from a rosbag,
-// message by message in receipt order, with the bag's receipt times as both clocks. One code
-// path, so that a recording replayed offline gives the observations the driver sent.
+// message by message and tick by tick in the driver's order, with the driver's receipt times as
+// both clocks (its receipt log, receipt_log.h). One code path, so that a recording replayed
+// offline gives the observations the driver sent.
 //
 // TF arrives through on_tf like every other input (pas_driver subscribes to /tf and /tf_static
 // itself, on its one callback queue; pas_replay reads them from the bag), so that what a scan
