@@ -142,6 +142,11 @@ if(PAS_BUILD_LCM)
     add_subdirectory(msgs)
     if(PAS_BUILD_ROS AND NOT SKBUILD)
       add_subdirectory(cpp/ros)
+      # The launch files inside package pas_ros: `roslaunch pas_ros sim.launch` from any folder.
+      if(TARGET pas_driver)
+        file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR}/launch ${CMAKE_BINARY_DIR}/ros/pas_ros/launch
+             SYMBOLIC)
+      endif()
     endif()
   else()
     message(STATUS "pas: lcm not found, skipping msgs/ and the ROS driver")
