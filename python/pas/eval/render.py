@@ -70,12 +70,15 @@ class EpisodeRecord:
     goal: np.ndarray                        # (2,)
     robot: list = field(default_factory=list)      # (2,) positions
     robot_vel: list = field(default_factory=list)  # (2,)
+    heading: list = field(default_factory=list)    # [rad]
     humans: list = field(default_factory=list)     # (H, 5): x, y, vx, vy, r
     status: list = field(default_factory=list)     # (H,) int: 0 seen now, 1 within 1 s, 2 occluded
     returns: list = field(default_factory=list)    # (K, 2) laser return points (world)
     obs: list = field(default_factory=list)        # (G, G) uint8 codes of O_t
     gt: list = field(default_factory=list)         # (G, G) uint8 codes of G_t
     decoded: list = field(default_factory=list)    # (G, G) float estimates (VAE checkpoints)
+    actions: list = field(default_factory=list)    # (2,) the policy's action at t = 0 .. T-1,
+                                                   # before the env's limits
     outcome: str = ""
 
     @property
@@ -121,6 +124,7 @@ def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
     def add(state, o, decoded):
         rec.robot.append(np.asarray(state["robot_position"], np.float64))
         rec.robot_vel.append(np.asarray(state["robot_velocity"], np.float64))
+        rec.heading.append(float(state["robot_heading"]))
         rec.humans.append(np.asarray(state["humans"], np.float64).copy())
         rec.status.append(_visibility(state))
         rec.returns.append(_returns(state, angle_min, inc, cfg.env.laser.range_max))
@@ -135,6 +139,7 @@ def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
             state = env.env_state(0)
             add(state, obs, policy.decode(obs))
             actions = policy.act(env, obs, start)
+            rec.actions.append(np.array(actions[0], np.float64))
             obs, _, term, trunc, info = env.step(actions)
             start[:] = False
             if term[0] or trunc[0]:
