@@ -40,6 +40,7 @@ model: ""                               # TorchScript policy file written by pyt
 person_radius: 0.3                      # disk painted per detection [m] (Turtlebot humans: 0.3)
 builtin_detector: true                  # laser-cluster detector when no fresh PoseArray arrives
 detections_timeout: 1.0                 # PoseArray older than this is ignored [s]
+detections_wait: 0.15                   # a due scan waits this long for its PoseArray [s]
 detector_max_range: 3.5                 # cluster detector: ignore returns beyond [m]
 detector_jump_distance: 0.15            # split clusters at larger gaps [m]
 detector_min_points: 3                  # smaller clusters are noise

@@ -130,6 +130,7 @@ DriverParams DriverParams::read(const Source& src) {
   src.get("person_radius", p.person_radius);
   src.get("builtin_detector", p.builtin_detector);
   src.get("detections_timeout", p.detections_timeout);
+  src.get("detections_wait", p.detections_wait);
   src.get("detector_max_range", p.detector.max_range);
   src.get("detector_jump_distance", p.detector.jump_distance);
   src.get("detector_min_points", p.detector.min_points);
@@ -173,6 +174,8 @@ void DriverParams::validate() const {
       "command_timeout + 1 / publish_rate <= 0.25 s (the 250 ms stop promise)");
   for (double t : {scan_timeout, odom_timeout, tf_timeout, detections_timeout})
     req(std::isfinite(t) && t > 0, "scan/odom/tf/detections timeouts > 0");
+  req(std::isfinite(detections_wait) && detections_wait >= 0 && detections_wait < time_step,
+      "detections_wait in [0, time_step) s");
   req(std::isfinite(lcm_connect_timeout) && lcm_connect_timeout >= 0,
       "lcm_connect_timeout >= 0");
   req(std::isfinite(goal_tolerance) && goal_tolerance > 0, "goal_tolerance > 0");

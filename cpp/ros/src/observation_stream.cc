@@ -1,5 +1,6 @@
 #include "pas_ros/observation_stream.h"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
@@ -155,9 +156,9 @@ void ObservationStream::on_scan(const sensor_msgs::LaserScan::ConstPtr& msg, con
                                                                             : due + p_.time_step);
   pending_ = PendingScan{msg, std::move(s), now.steady};
   // The observation is of the scan's instant: wait for the odometry (velocity), the TF (pose)
-  // and the detections (people) of its stamp, which may arrive just after the scan, at most
-  // kScanWait (then the newest are used). Which of them came first then does not change the
-  // observation.
+  // and the detections (people) of its stamp, which may arrive just after the scan: at most
+  // kScanWait for the odometry and TF, detections_wait for the detections (then the newest are
+  // used). Which of them came first then does not change the observation.
   if (pending_ready(now)) send_pending(now);
 }
 
@@ -168,14 +169,21 @@ void ObservationStream::on_tick(const std::optional<Pose2>& base, const Now& now
     pose_yaw_ = base->yaw;
     reached_goal(*base, now.steady);
   }
-  if (pending_ && now.steady - pending_->receipt > kScanWait) send_pending(now);
+  if (pending_ && now.steady - pending_->receipt > wait_limit(now)) send_pending(now);
+}
+
+bool ObservationStream::people_in(const Now& now) const {
+  // A detector that has gone quiet is not waited for (the built-in detector takes over).
+  return !detections_live(now) || detections_.back().msg->header.stamp >= pending_->msg->header.stamp;
+}
+
+double ObservationStream::wait_limit(const Now& now) const {
+  return people_in(now) ? kScanWait : std::max(kScanWait, p_.detections_wait);
 }
 
 bool ObservationStream::pending_ready(const Now& now) const {
   const ros::Time& t = pending_->msg->header.stamp;
-  // A detector that has gone quiet is not waited for (the built-in detector takes over).
-  const bool people_in = !detections_live(now) || detections_.back().msg->header.stamp >= t;
-  return odom_.header.stamp >= t && people_in &&
+  return odom_.header.stamp >= t && people_in(now) &&
          tf_.canTransform(p_.map_frame, p_.base_frame, t) &&
          tf_.canTransform(p_.map_frame, pending_->msg->header.frame_id, t);
 }

@@ -61,6 +61,9 @@ struct DriverParams {
   double person_radius = 0.35;      // disk painted per PoseArray detection [m]
   bool builtin_detector = true;     // cluster detector when no PoseArray is fresh
   double detections_timeout = 1.0;  // a PoseArray older than this is not used [s]
+  // While the detector publishes, a due scan waits this long [s] for the PoseArray of its stamp
+  // (DR-SPAAM answers a scan tens of ms after it), then the newest is used; < time_step.
+  double detections_wait = 0.15;
   ClusterParams detector;
   GateParams gate;
   double publish_rate = 20.0;       // cmd_vel rate while active or zeroing [Hz], >= 10

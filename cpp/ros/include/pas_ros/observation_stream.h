@@ -74,7 +74,7 @@ class ObservationStream {
   void on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg, const std::optional<Pose2>& base,
                const Now& now);
   // The driver's timer tick (publish_rate): TF freshness from `base` (the latest pose), the goal
-  // check, and a scan that waited kScanWait for its odometry and TF goes out with the newest.
+  // check, and a scan that waited long enough (wait_limit) goes out with the newest inputs.
   void on_tick(const std::optional<Pose2>& base, const Now& now);
 
   // Pose of `frame` in the map frame at time `at` when TF has it (a scan's own stamp: the grid is
@@ -91,7 +91,7 @@ class ObservationStream {
   std::uint64_t bad_goals() const { return bad_goals_; }
 
   // A due scan waits this long [s] for the odometry and the TF of its stamp, then the newest
-  // are used.
+  // are used; for the detections of its stamp it waits detections_wait (DriverParams).
   static constexpr double kScanWait = 0.05;
 
  private:
@@ -102,6 +102,10 @@ class ObservationStream {
   // The odometry, the TF and (while detections come) a PoseArray of the pending scan's stamp
   // or later are in.
   bool pending_ready(const Now& now) const;
+  bool people_in(const Now& now) const;  // the pending scan's PoseArray is in, or none is coming
+  // How long the pending scan may wait [s]: detections_wait while only its PoseArray is missing
+  // or also missing, else kScanWait.
+  double wait_limit(const Now& now) const;
   bool detections_live(const Now& now) const;  // a PoseArray came within detections_timeout
   // The fresh PoseArray whose stamp is nearest `stamp` (the earlier on a tie); nullptr if none.
   const geometry_msgs::PoseArray* detections_for(const ros::Time& stamp, const Now& now) const;
