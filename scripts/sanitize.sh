@@ -39,7 +39,6 @@ nice -n 19 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPAS_SANITI
 TARGETS=(pas_core_tests _core)
 grep -q "pas_deploy_tests" "$BUILD/CMakeCache.txt" "$BUILD"/cpp/ros/Makefile 2>/dev/null \
   && TARGETS+=(pas_deploy_tests)
-grep -q "pas_stream_tests" "$BUILD"/cpp/ros/Makefile 2>/dev/null && TARGETS+=(pas_stream_tests)
 [ "$WITH_ROS" = 1 ] && TARGETS+=(pas_driver pas_fake_robot)
 nice -n 19 cmake --build "$BUILD" -j"$JOBS" --target "${TARGETS[@]}"
 

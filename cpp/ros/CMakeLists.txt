@@ -95,7 +95,9 @@ else()
   message(STATUS "pas: rosbag_storage not found, skipping pas_replay (python -m pas.replay)")
 endif()
 # The observation stream on constructed messages: roscpp's message types and tf2, no master.
-if(GTest_FOUND AND PAS_BUILD_TESTS)
+# Not in the sanitizer build, whose ctest runs with leak detection on: roscpp's libraries are not
+# instrumented (the stream runs under ASan in the driver, scripts/sanitize.sh --with-ros).
+if(GTest_FOUND AND PAS_BUILD_TESTS AND NOT PAS_SANITIZE)
   add_executable(pas_stream_tests tests/observation_stream_test.cc)
   target_link_libraries(pas_stream_tests PRIVATE pas_driver_lib GTest::gtest GTest::gtest_main)
   target_compile_options(pas_stream_tests PRIVATE -Wall -Wextra)
