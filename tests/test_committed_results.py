@@ -88,9 +88,12 @@ EXPORT_VARIES = ("created_utc", "source_checkpoint")
 
 def test_committed_turtlebot_policy_is_what_its_checkpoint_exports(tmp_path):
     """docs/results/pas_vae_turtlebot/policy.ts against a fresh export of the same folder: the
-    same weights and buffers and the same metadata, apart from EXPORT_VARIES. The file's sha256
-    differs between exports (the creation time is in the metadata, and TorchScript stores the
-    installed torch's source paths and a random serialization id), so the test compares content."""
+    same weights and buffers and the same metadata, apart from EXPORT_VARIES; the configuration
+    as resolved (a field added to the schema since, at its default, changes nothing). The file's
+    sha256 differs between exports (the creation time is in the metadata, and TorchScript stores
+    the installed torch's source paths and a random serialization id), so the test compares
+    content."""
+    from pas.config import config_from_dict, config_to_dict
     from pas.deploy import export as E
 
     shipped = RESULTS / "pas_vae_turtlebot"
@@ -100,7 +103,10 @@ def test_committed_turtlebot_policy_is_what_its_checkpoint_exports(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     sha, meta = E.verify_model_file(shipped / "policy.ts")  # its sha256 file matches
     _, fresh = E.verify_model_file(out)
-    keep = [k for k in sorted(set(meta) | set(fresh)) if k not in EXPORT_VARIES + ("parity",)]
+    keep = [k for k in sorted(set(meta) | set(fresh))
+            if k not in EXPORT_VARIES + ("parity", "config")]
+    assert config_to_dict(config_from_dict(meta["config"])) == \
+        config_to_dict(config_from_dict(fresh["config"]))
     assert {k: meta.get(k) for k in keep} == {k: fresh.get(k) for k in keep}, (
         "the committed policy.ts was exported by other code: export it again with the command in "
         "docs/results/pas_vae_turtlebot/README.md")
