@@ -16,6 +16,7 @@ Properties (RELIABILITY.md, "laser and grids"):
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -196,7 +197,11 @@ def test_many_scans_are_fast_and_flat():
     dt = time.perf_counter() - t0
     growth = peak_rss_kb() - before
     print(f"{n} scans: {dt / n * 1e6:.1f} us per scan, peak RSS +{growth} kB")
-    assert growth < 16 * 1024
+    if os.environ.get("PAS_EXPECT_ASAN") != "1":
+        # Under AddressSanitizer (scripts/sanitize.sh) freed blocks wait in its quarantine (256 MB
+        # by default) instead of being reused, so the peak grows with the 10 kB grid each scan
+        # returns: there the loop checks memory errors, and the normal build checks flatness.
+        assert growth < 16 * 1024
 
 
 def test_huge_disk_around_the_robot_is_painted_whole_regression():
