@@ -6,6 +6,7 @@ run stopped after a checkpoint and resumed ends with the uninterrupted run's wei
 
 import copy
 import threading
+from pathlib import Path
 
 import pytest
 import torch
@@ -140,3 +141,26 @@ def test_async_flag_is_a_config_key_so_resume_keeps_it(tmp_path):
     plain, _ = run_config(parse_args(["--config", "configs/obs_fe.yaml", "--out",
                                       str(tmp_path / "other")]))
     assert not plain.train.async_collect
+
+
+def test_resuming_a_finished_async_run_collects_nothing_and_exits_cleanly(tmp_path):
+    """A sweep resumes a run whose training ended (e.g. after a later step failed): with nothing
+    left to train, no actor thread may start (one still stepping the C++ envs when the
+    interpreter exits aborts it: "terminate called without an active exception")."""
+    import os
+    import subprocess
+    import sys
+
+    cfg = load_config(["configs/quick.yaml"], [*TINY, f"ppo.gt_vae={tmp_path / 'gt.pt'}",
+                                               "train.async_collect=true"])  # in config.yaml
+    save_gt_vae(GTVAE(cfg.model.channels, cfg.model.latent_dim), tmp_path / "gt.pt")
+    train(cfg, tmp_path / "run")
+    before = torch.load(tmp_path / "run" / "latest.pt", weights_only=True)
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1] / "python"))
+    r = subprocess.run([sys.executable, "-m", "pas.train", "--config",
+                        str(tmp_path / "run" / "config.yaml"), "--out", str(tmp_path / "run"),
+                        "--resume"], env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "terminate called" not in r.stderr and "synchronous run" not in r.stderr, r.stderr
+    after = torch.load(tmp_path / "run" / "latest.pt", weights_only=True)
+    assert after["update"] == before["update"] == UPDATES

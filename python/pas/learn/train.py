@@ -311,7 +311,8 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
         print(f"pas.train: resumed {out} at update {update}, step {global_step}")
     else:  # BatchNorm statistics of the very first observations
         model.refresh_norm_stats(grid_to_float(collector.grids()), reset=True)
-    background = make_background(cfg, collector, model, device, ckpt, async_collect)
+    background = make_background(cfg, collector, model, device, ckpt, async_collect,
+                                 finished=update >= num_updates)
     checkpoints = RunCheckpoints(out, tc.keep_top, ckpt)
     progress = ProgressLog(out / "progress.csv", update if resume else None)
     from torch.utils.tensorboard import SummaryWriter
@@ -406,10 +407,11 @@ def latest_payload(model, optimizer, update: int, global_step: int, guard: NonFi
 
 
 def make_background(cfg: Config, collector: RolloutCollector, model, device,
-                    ckpt: dict | None, async_collect: bool):
+                    ckpt: dict | None, async_collect: bool, finished: bool = False):
     """The actor thread of ``async_collect`` with an actor model and a second storage, started
     on the first rollout, or holding the rollout of `ckpt` not yet trained on; None for the
-    synchronous loop."""
+    synchronous loop. `finished` (a run resumed after its last update): nothing is collected,
+    so that no rollout is left in flight when the process exits."""
     from pas.learn.actor import BackgroundCollector
     from pas.learn.models import build_model
 
@@ -431,7 +433,7 @@ def make_background(cfg: Config, collector: RolloutCollector, model, device,
     background.sync_weights(model)
     if ckpt is not None and "pending_rollout" in ckpt:
         background.load_state_dict(ckpt["pending_rollout"])
-    else:
+    elif not finished:  # the last update of an async run leaves no rollout in flight
         if ckpt is not None:
             print("pas.train: async collection resumed from a checkpoint of a synchronous run: "
                   "it continues, not exactly as either run would have", file=sys.stderr)
