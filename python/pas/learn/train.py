@@ -311,8 +311,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
         print(f"pas.train: resumed {out} at update {update}, step {global_step}")
     else:  # BatchNorm statistics of the very first observations
         model.refresh_norm_stats(grid_to_float(collector.grids()), reset=True)
-    background = make_background(cfg, collector, model, device, ckpt, async_collect,
-                                 finished=update >= num_updates)
+    background = make_background(cfg, collector, model, device, ckpt, async_collect)
     checkpoints = RunCheckpoints(out, tc.keep_top, ckpt)
     progress = ProgressLog(out / "progress.csv", update if resume else None)
     from torch.utils.tensorboard import SummaryWriter
@@ -407,11 +406,11 @@ def latest_payload(model, optimizer, update: int, global_step: int, guard: NonFi
 
 
 def make_background(cfg: Config, collector: RolloutCollector, model, device,
-                    ckpt: dict | None, async_collect: bool, finished: bool = False):
+                    ckpt: dict | None, async_collect: bool):
     """The actor thread of ``async_collect`` with an actor model and a second storage, started
     on the first rollout, or holding the rollout of `ckpt` not yet trained on; None for the
-    synchronous loop. `finished` (a run resumed after its last update): nothing is collected,
-    so that no rollout is left in flight when the process exits."""
+    synchronous loop. A run resumed after its last update collects nothing, so that no rollout
+    is left in flight when the process exits."""
     from pas.learn.actor import BackgroundCollector
     from pas.learn.models import build_model
 
@@ -433,7 +432,8 @@ def make_background(cfg: Config, collector: RolloutCollector, model, device,
     background.sync_weights(model)
     if ckpt is not None and "pending_rollout" in ckpt:
         background.load_state_dict(ckpt["pending_rollout"])
-    elif not finished:  # the last update of an async run leaves no rollout in flight
+    elif ckpt is None or ckpt["update"] < math.ceil(cfg.ppo.total_steps / (
+            cfg.ppo.num_envs * cfg.ppo.num_steps)):  # the last update leaves none in flight
         if ckpt is not None:
             print("pas.train: async collection resumed from a checkpoint of a synchronous run: "
                   "it continues, not exactly as either run would have", file=sys.stderr)
