@@ -409,11 +409,10 @@ def start_hub(port: int | None = None, timeout: float = 15.0, java: bool = False
     while time.monotonic() < end:
         if proc.poll() is not None:
             raise RuntimeError(f"lcm hub exited with {proc.returncode} (port {port} taken?)")
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
-                return proc, f"tcpq://127.0.0.1:{port}"
-        except OSError:
-            time.sleep(0.05)
+        url = f"tcpq://127.0.0.1:{port}"
+        if tcpq_accepts(url, timeout=0.2):
+            return proc, url
+        time.sleep(0.05)
     stop_process(proc)
     raise RuntimeError(f"lcm hub did not accept connections on port {port} within {timeout} s")
 
