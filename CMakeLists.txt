@@ -109,6 +109,7 @@ if(PAS_BUILD_TESTS AND NOT SKBUILD)
     cpp/tests/grid_test.cc
     cpp/tests/crowd_test.cc
     cpp/tests/detector_test.cc
+    cpp/tests/randomize_test.cc
     cpp/tests/reward_test.cc
   )
   target_link_libraries(pas_core_tests PRIVATE pas_core GTest::gtest GTest::gtest_main)

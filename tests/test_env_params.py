@@ -2,8 +2,8 @@
 
 ``_core.env_param_spec()`` lists, from the one C++ table that the dict readers and the
 validation also use, each parameter's default and range. Every field of the schema's env
-section must be read by the core with the same default and range, and the core must read
-nothing the schema lacks. The output buffers are listed once (``_core.BATCH_BUFFERS``).
+section must be read by the core with the same default and range (a field that takes a
+per-episode range also as X_max), and the core must read nothing the schema lacks. The output buffers are listed once (``_core.BATCH_BUFFERS``).
 """
 
 from __future__ import annotations
@@ -32,6 +32,9 @@ def schema_spec(obj, skip=()) -> dict:
         m = f.metadata
         choices = tuple(m["choices"]) if m.get("choices") else None
         out[f.name] = (value, m.get("lo"), m.get("hi"), bool(m.get("lo_open")), choices)
+        if m.get("ranged"):
+            # The core's upper end of a per-episode range: -1 (a single value) or lo..hi.
+            out[f"{f.name}_max"] = (type(value)(-1), -1, m.get("hi"), False, None)
     return out
 
 

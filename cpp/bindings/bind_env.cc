@@ -539,7 +539,15 @@ void init_env(py::module_& m) {
             d["scan"] = py::array_t<float>(static_cast<py::ssize_t>(e.scan().size()), e.scan().data());
             d["step"] = e.step_count();
             d["seed"] = e.stats().seed;
+            d["robot_visible"] = e.robot_visible();
+            const DetectorParams& lv = e.detector_levels();
+            py::dict levels;
+            levels["miss_prob"] = lv.miss_prob;
+            levels["false_positives"] = lv.false_positives;
+            levels["position_noise"] = lv.position_noise;
+            levels["latency_steps"] = lv.latency_steps;
+            d["detector_levels"] = levels;
             return d;
           },
-          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, detections of O_t as (D, 4) x y r human (-1: phantom), ...).");
+          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, detections of O_t as (D, 4) x y r human (-1: phantom), whether the humans see the robot, the episode's detector levels, ...).");
 }

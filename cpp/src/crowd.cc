@@ -41,6 +41,8 @@ void ScenarioParams::validate() const {
           human_speed_max);
   require(min_start_goal_dist < start_half_width * std::sqrt(2.0), "scenario.min_start_goal_dist",
           "in [0, start_half_width * sqrt(2))", min_start_goal_dist);
+  require(num_humans_max == -1 || num_humans_max >= num_humans, "scenario.num_humans_max",
+          "-1 (fixed) or >= num_humans", num_humans_max);
 }
 
 void RobotOrcaParams::validate() const { validate_fields(*this, "robot_orca."); }
@@ -70,18 +72,8 @@ CrowdEnv::CrowdEnv(const EnvParams& params)
   defaults.time_horizon = s.orca_time_horizon;
   defaults.time_horizon_obst = s.orca_time_horizon_obst;
   crowd_ = std::make_unique<orca::Simulator<double>>(s.time_step, defaults);
-  const int h = s.num_humans;
-  humans_.resize(h);
-  human_pref_speed_.resize(h);
-  human_vel_.resize(h);
-  human_goal_.resize(h);
-  visible_.resize(h);
-  detected_.resize(h);
-  last_seen_.resize(h);
-  last_seen_pos_.resize(h);
-  prev_human_.resize(h);
-  observed_vel_.resize(h);
-  detection_disks_.reserve(h);
+  resize_crowd(s.max_humans());  // the largest crowd: no allocation when an episode is smaller
+  detection_disks_.reserve(s.max_humans());
   ranges_.resize(params_.laser.num_beams);
   hit_ids_.resize(params_.laser.num_beams);
   obs_ring_.resize(static_cast<std::size_t>(params_.obs_frames) * params_.grid.num_cells());
@@ -92,6 +84,39 @@ CrowdEnv::CrowdEnv(const EnvParams& params)
 CrowdEnv::~CrowdEnv() = default;
 CrowdEnv::CrowdEnv(CrowdEnv&&) noexcept = default;
 CrowdEnv& CrowdEnv::operator=(CrowdEnv&&) noexcept = default;
+
+void CrowdEnv::resize_crowd(int n) {
+  humans_.resize(n);
+  human_pref_speed_.resize(n);
+  human_vel_.resize(n);
+  human_goal_.resize(n);
+  visible_.resize(n);
+  detected_.resize(n);
+  last_seen_.resize(n);
+  last_seen_pos_.resize(n);
+  prev_human_.resize(n);
+  observed_vel_.resize(n);
+}
+
+void CrowdEnv::draw_episode_settings(std::uint64_t seed) {
+  const ScenarioParams& s = params_.scenario;
+  int n = s.num_humans;
+  robot_seen_ = false;
+  if (s.randomized() || params_.detector.ranged()) {
+    // Six uniforms in a fixed order, whichever ranges are set: crowd size, visibility, then the
+    // four fault levels, so that one seed's draws match across settings.
+    Rng stream(seed);
+    stream.jump();
+    stream.jump();
+    double u[6];
+    for (double& v : u) v = stream.uniform();
+    if (s.num_humans_max >= 0)
+      n = s.num_humans + static_cast<int>(u[0] * (s.num_humans_max - s.num_humans + 1));
+    robot_seen_ = u[1] < s.robot_visible;
+    if (params_.detector.ranged()) detector_.set_levels(params_.detector.drawn(u + 2));
+  }
+  resize_crowd(n);
+}
 
 bool CrowdEnv::clear_of_others(int self, const Vec2& p, double r) const {
   const ScenarioParams& s = params_.scenario;
@@ -109,7 +134,7 @@ void CrowdEnv::spawn_humans() {
   const double n = s.spawn_noise;
   for (int restart = 0; restart < kMaxSpawnRestarts; ++restart) {
     bool placed_all = true;
-    for (int h = 0; h < s.num_humans && placed_all; ++h) {
+    for (int h = 0; h < num_humans() && placed_all; ++h) {
       humans_[h].radius = s.human_radius_max > s.human_radius_min
                               ? rng_.uniform(s.human_radius_min, s.human_radius_max)
                               : s.human_radius_min;
@@ -136,7 +161,7 @@ void CrowdEnv::spawn_humans() {
     }
     if (placed_all) return;
   }
-  throw std::runtime_error("could not place " + std::to_string(s.num_humans) +
+  throw std::runtime_error("could not place " + std::to_string(num_humans()) +
                            " humans on the circle; lower scenario.num_humans or raise "
                            "scenario.circle_radius");
 }
@@ -151,7 +176,7 @@ void CrowdEnv::renew_goal(int h) {
     g = Vec2(s.circle_radius * std::cos(angle) + nx, s.circle_radius * std::sin(angle) + ny);
     bool ok = (g - robot_pos_).norm() >= r + s.robot_radius + s.spawn_gap &&
               (g - goal_).norm() >= r + s.robot_radius + s.spawn_gap;
-    for (int j = 0; j < s.num_humans && ok; ++j) {
+    for (int j = 0; j < num_humans() && ok; ++j) {
       if (j == h) continue;
       const double d = r + humans_[j].radius + s.spawn_gap;
       ok = (g - humans_[j].center).norm() >= d && (g - human_goal_[j]).norm() >= d;
@@ -163,6 +188,7 @@ void CrowdEnv::renew_goal(int h) {
 
 void CrowdEnv::reset(std::uint64_t seed) {
   const ScenarioParams& s = params_.scenario;
+  draw_episode_settings(seed);
   rng_.reseed(seed);
   goal_ = Vec2::Zero();
   // Robot start: uniform in the square, at least min_start_goal_dist from the goal. The
@@ -181,19 +207,7 @@ void CrowdEnv::reset(std::uint64_t seed) {
                      ? std::atan2(goal_.y() - robot_pos_.y(), goal_.x() - robot_pos_.x())
                      : 0.0;
   spawn_humans();
-
-  crowd_->clear_agents();
-  for (int h = 0; h < s.num_humans; ++h) {
-    orca::AgentParams<double> p;
-    p.neighbor_dist = s.orca_neighbor_dist;
-    p.max_neighbors = static_cast<std::size_t>(std::max(0, s.num_humans - 1));
-    p.time_horizon = s.orca_time_horizon;
-    p.time_horizon_obst = s.orca_time_horizon_obst;
-    p.radius = humans_[h].radius + s.orca_radius_pad + s.orca_safety_space;
-    p.max_speed = human_pref_speed_[h];
-    crowd_->add_agent(to_orca(humans_[h].center), p, OrcaVec(0.0, 0.0));
-  }
-
+  build_crowd();
   begin_episode(seed);
   // Pad the stacks with the first frame.
   const std::size_t cells = params_.grid.num_cells();
@@ -202,6 +216,29 @@ void CrowdEnv::reset(std::uint64_t seed) {
       std::memcpy(&obs_ring_[k * cells], &obs_ring_[obs_head_ * cells], cells);
   for (int k = 0; k < params_.gt_frames; ++k)
     if (k != gt_head_) std::memcpy(&gt_ring_[k * cells], &gt_ring_[gt_head_ * cells], cells);
+}
+
+void CrowdEnv::build_crowd() {
+  const ScenarioParams& s = params_.scenario;
+  const int nh = num_humans();
+  // Everyone a human may avoid: the other humans, and the robot when it is seen.
+  const int others = std::max(0, nh - 1) + (robot_seen_ ? 1 : 0);
+  orca::AgentParams<double> p;
+  p.neighbor_dist = s.orca_neighbor_dist;
+  p.max_neighbors = static_cast<std::size_t>(others);
+  p.time_horizon = s.orca_time_horizon;
+  p.time_horizon_obst = s.orca_time_horizon_obst;
+  crowd_->clear_agents();
+  for (int h = 0; h < nh; ++h) {
+    p.radius = humans_[h].radius + s.orca_radius_pad + s.orca_safety_space;
+    p.max_speed = human_pref_speed_[h];
+    crowd_->add_agent(to_orca(humans_[h].center), p, OrcaVec(0.0, 0.0));
+  }
+  if (robot_seen_) {  // agent nh: placed and given its velocity before every step
+    p.radius = s.robot_radius + s.orca_radius_pad + s.orca_safety_space;
+    p.max_speed = s.robot_max_speed;
+    crowd_->add_agent(to_orca(robot_pos_), p, to_orca(robot_vel_));
+  }
 }
 
 void CrowdEnv::set_scene(const Scene& scene) {
@@ -252,6 +289,7 @@ StepResult CrowdEnv::step(double a0, double a1) {
   const ScenarioParams& s = params_.scenario;
   const double dt = s.time_step;
   if (!std::isfinite(a0) || !std::isfinite(a1)) a0 = a1 = 0.0;
+  const Vec2 seen_velocity = robot_vel_;  // what humans who see the robot go by
 
   // 1. Limit the robot's command.
   double dtheta = 0.0;
@@ -270,8 +308,9 @@ StepResult CrowdEnv::step(double a0, double a1) {
     unicycle_omega_ = dtheta / dt;
   }
 
-  // 2. Humans: one ORCA step among themselves (they do not see the robot).
-  const int nh = s.num_humans;
+  // 2. Humans: one ORCA step among themselves; the robot takes part as an agent that keeps its
+  // velocity when they see it (its own ORCA result is discarded: the policy moves it).
+  const int nh = num_humans();
   std::vector<Vec2>& prev_human = prev_human_;
   for (int h = 0; h < nh; ++h) {
     prev_human[h] = humans_[h].center;
@@ -279,6 +318,11 @@ StepResult CrowdEnv::step(double a0, double a1) {
     const double d = pref.norm();
     if (d > 1.0) pref /= d;
     crowd_->set_agent_pref_velocity(h, to_orca(pref));
+  }
+  if (robot_seen_) {
+    crowd_->set_agent_position(nh, to_orca(robot_pos_));
+    crowd_->set_agent_velocity(nh, to_orca(seen_velocity));
+    crowd_->set_agent_pref_velocity(nh, to_orca(seen_velocity));
   }
   if (nh > 0) crowd_->do_step();
   for (int h = 0; h < nh; ++h) {
@@ -357,8 +401,7 @@ StepResult CrowdEnv::step(double a0, double a1) {
 }
 
 void CrowdEnv::observe() {
-  const ScenarioParams& s = params_.scenario;
-  const int nh = s.num_humans;
+  const int nh = num_humans();
   const std::size_t cells = params_.grid.num_cells();
   const int t = stats_.steps;
   laser_.scan(robot_pos_, robot_theta_, humans_.data(), nh, nullptr, 0, ranges_.data(),
@@ -398,7 +441,7 @@ void CrowdEnv::observe() {
     if (d.id < 0) continue;
     const int h = d.id;
     observed_vel_[h] = (last_seen_[h] == t - 1 && t > 0)
-                           ? Vec2((d.disk.center - last_seen_pos_[h]) / s.time_step)
+                           ? Vec2((d.disk.center - last_seen_pos_[h]) / params_.scenario.time_step)
                            : Vec2::Zero();
     last_seen_[h] = t;
     last_seen_pos_[h] = d.disk.center;
@@ -457,7 +500,7 @@ Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
     planner->set_agent_pref_velocity(i, to_orca(v));
   };
   if (ground_truth) {
-    for (int h = 0; h < s.num_humans; ++h) add_human(humans_[h], human_pref_speed_[h], human_vel_[h]);
+    for (int h = 0; h < num_humans(); ++h) add_human(humans_[h], human_pref_speed_[h], human_vel_[h]);
   } else {
     for (const Detection& d : detector_.current()) {
       if (d.id >= 0)

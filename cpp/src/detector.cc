@@ -1,10 +1,32 @@
 #include "pas/detector.h"
 
 #include <cmath>
+#include <stdexcept>
 
 namespace pas {
 
-void DetectorParams::validate() const { validate_fields(*this, "detector."); }
+void DetectorParams::validate() const {
+  validate_fields(*this, "detector.");
+  auto upper = [](double x, double x_max, const char* name) {
+    require(x_max == -1.0 || x_max >= x, name, "-1 (fixed) or >= its lower end", x_max);
+  };
+  upper(miss_prob, miss_prob_max, "detector.miss_prob_max");
+  upper(false_positives, false_positives_max, "detector.false_positives_max");
+  upper(position_noise, position_noise_max, "detector.position_noise_max");
+  upper(latency_steps, latency_steps_max, "detector.latency_steps_max");
+}
+
+DetectorParams DetectorParams::drawn(const double u[4]) const {
+  DetectorParams out;
+  auto level = [](double x, double x_max, double v) { return x_max >= 0.0 ? x + v * (x_max - x) : x; };
+  out.miss_prob = level(miss_prob, miss_prob_max, u[0]);
+  out.false_positives = level(false_positives, false_positives_max, u[1]);
+  out.position_noise = level(position_noise, position_noise_max, u[2]);
+  out.latency_steps = latency_steps_max >= 0
+                          ? latency_steps + static_cast<int>(u[3] * (latency_steps_max - latency_steps + 1))
+                          : latency_steps;
+  return out;
+}
 
 Detector::Detector(const DetectorParams& params, const LaserParams& laser, double phantom_radius,
                    double phantom_range_min, double phantom_range_max)
@@ -14,8 +36,14 @@ Detector::Detector(const DetectorParams& params, const LaserParams& laser, doubl
       phantom_radius_(phantom_radius),
       phantom_range_min_(phantom_range_min),
       phantom_range_max_(phantom_range_max),
-      ring_(static_cast<std::size_t>(params.latency_steps) + 1) {
+      ring_(static_cast<std::size_t>(params.max_latency()) + 1) {
   reset(0);
+}
+
+void Detector::set_levels(const DetectorParams& levels) {
+  if (levels.ranged() || levels.latency_steps + 1 > static_cast<int>(ring_.size()))
+    throw std::invalid_argument("Detector::set_levels: fixed levels within the pipeline expected");
+  params_ = levels;
 }
 
 void Detector::reset(std::uint64_t seed) {
@@ -62,7 +90,7 @@ const std::vector<Detection>& Detector::update(int step, const Vec2& robot_posit
                    -1});
   }
   const int k = params_.latency_steps;
-  current_slot_ = step >= k ? (head_ + 1) % slots : -1;
+  current_slot_ = step >= k ? (head_ - k + slots) % slots : -1;
   return current();
 }
 

@@ -1,5 +1,5 @@
 // The paper's circle-crossing scenario (SPEC section 2): one robot among ORCA humans who do not
-// see it, with the laser, both occupancy grids and their frame stacks.
+// see it (unless scenario.robot_visible), with the laser, both occupancy grids and their frame stacks.
 //
 // Units: metres, seconds, radians; world frame with the robot's goal at the origin.
 // Step order: robot action is limited and applied -> humans take one ORCA step -> the robot
@@ -47,6 +47,12 @@ struct ScenarioParams {
   int max_steps = 200;            // episode length limit (50 s); reaching it truncates
   // Humans.
   int num_humans = 6;             // in [0, 1000]
+  // Per-episode crowd size: -1 keeps num_humans; a value >= num_humans makes every episode draw
+  // its crowd size uniformly from num_humans..num_humans_max (buffers take the largest).
+  int num_humans_max = -1;
+  // Probability per episode that the humans see the robot: it is then an agent in their ORCA
+  // (CrowdNav's robot.visible), at its position with its velocity of the step before; 0: never.
+  double robot_visible = 0.0;
   double human_radius_min = 0.3;  // radius ~ U[min, max) [m]
   double human_radius_max = 0.4;
   double human_speed_min = 0.5;   // preferred speed ~ U[min, max) [m/s]
@@ -79,6 +85,9 @@ struct ScenarioParams {
   double back_penalty = 0.0;           // unicycle: reward -= back_penalty * |v| when v < 0
 
   void validate() const;  // throws std::invalid_argument naming the parameter
+  int max_humans() const { return num_humans_max > num_humans ? num_humans_max : num_humans; }
+  // Whether episodes differ in crowd size or in the robot's visibility.
+  bool randomized() const { return num_humans_max >= 0 || robot_visible > 0.0; }
 
   // The parameter table: f(key, field, rule) for every field, in the order of the dict keys.
   // validate(), the Python dict readers and pas._core.env_param_spec() all read it; the
@@ -89,6 +98,8 @@ struct ScenarioParams {
     f("time_step", self.time_step, R::above(0.0));
     f("max_steps", self.max_steps, R::in(1, 1000000));
     f("num_humans", self.num_humans, R::in(0, 1000));
+    f("num_humans_max", self.num_humans_max, R::in(-1, 1000));  // -1 or >= num_humans
+    f("robot_visible", self.robot_visible, R::in(0.0, 1.0));
     f("human_radius_min", self.human_radius_min, R::above(0.0));
     f("human_radius_max", self.human_radius_max, R::above(0.0));  // and >= min
     f("human_speed_min", self.human_speed_min, R::at_least(0.0));
@@ -203,7 +214,11 @@ class CrowdEnv {
 
   const EnvParams& params() const { return params_; }
 
-  // Starts the episode of `seed`: the same seed gives the same episode on every build.
+  // Starts the episode of `seed`: the same seed gives the same episode on every build. With
+  // per-episode ranges (scenario.num_humans_max, scenario.robot_visible, detector.*_max) the
+  // episode's crowd size, visibility and fault levels come first, from a stream of their own
+  // (two jumps of the seed's generator): without ranges no draw is taken from it and the
+  // episodes are those of before.
   void reset(std::uint64_t seed);
 
   // Holonomic: action = desired world-frame velocity (vx, vy) [m/s]; the step keeps |dv| within
@@ -211,7 +226,7 @@ class CrowdEnv {
   // clipped to their per-step limits, |v| <= max_speed. Non-finite actions count as zero.
   StepResult step(double a0, double a1);
 
-  // Replaces the current state by `scene` (sizes: num_humans) without the spawn rules; the
+  // Replaces the current state by `scene` (sizes: num_humans()) without the spawn rules; the
   // episode's counters restart at 0 and the observation is rebuilt. For tests.
   void set_scene(const Scene& scene);
 
@@ -231,7 +246,9 @@ class CrowdEnv {
   double robot_heading() const { return robot_theta_; }
   double robot_speed_command() const { return unicycle_v_; }  // unicycle v
   const Vec2& goal() const { return goal_; }
-  int num_humans() const { return static_cast<int>(humans_.size()); }
+  int num_humans() const { return static_cast<int>(humans_.size()); }  // of this episode
+  bool robot_visible() const { return robot_seen_; }  // the humans see the robot this episode
+  const DetectorParams& detector_levels() const { return detector_.params(); }  // this episode
   const std::vector<Circle>& humans() const { return humans_; }
   const std::vector<Vec2>& human_velocities() const { return human_vel_; }
   const std::vector<Vec2>& human_goals() const { return human_goal_; }
@@ -245,6 +262,9 @@ class CrowdEnv {
   const EpisodeStats& stats() const { return stats_; }
 
  private:
+  void resize_crowd(int n);  // the per-human vectors
+  void draw_episode_settings(std::uint64_t seed);  // crowd size, visibility, fault levels
+  void build_crowd();  // the humans' ORCA agents (and the robot's when it is seen)
   void spawn_humans();
   bool clear_of_others(int self, const Vec2& p, double r) const;
   void renew_goal(int h);
@@ -262,6 +282,7 @@ class CrowdEnv {
 
   Vec2 robot_pos_{0, 0}, robot_vel_{0, 0}, goal_{0, 0};
   double robot_theta_ = 0.0, unicycle_v_ = 0.0, unicycle_omega_ = 0.0;
+  bool robot_seen_ = false;
   double prev_goal_dist_ = 0.0;
   std::vector<Circle> humans_;
   std::vector<double> human_pref_speed_;

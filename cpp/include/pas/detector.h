@@ -13,6 +13,10 @@
 // generator), in a fixed order, so the scenario's stream and therefore the crowd, the robot,
 // G_t and the rewards never depend on these parameters, and with every fault at zero the
 // detections are exactly the visible humans at their true positions.
+//
+// Per-episode ranges: each fault X has a companion X_max; -1 (the default) keeps X fixed, a value
+// >= X makes every episode draw its own level uniformly from [X, X_max] (latency: an integer in
+// X..X_max) from the scenario randomisation's stream (CrowdEnv::reset, Detector::set_levels).
 #pragma once
 
 #include <cstdint>
@@ -33,11 +37,25 @@ struct DetectorParams {
   double false_positives = 0.0;  // mean phantom detections per scan, in [0, 20]
   double position_noise = 0.0;   // sd of the detected position per axis [m], >= 0
   int latency_steps = 0;         // scans between a detection and its use, in [0, 20]
+  // Upper ends of per-episode ranges [X, X_max]; -1: X is fixed.
+  double miss_prob_max = -1.0;
+  double false_positives_max = -1.0;
+  double position_noise_max = -1.0;
+  int latency_steps_max = -1;
   void validate() const;         // throws std::invalid_argument naming the parameter
   bool faultless() const {
     return miss_prob == 0.0 && false_positives == 0.0 && position_noise == 0.0 &&
-           latency_steps == 0;
+           latency_steps == 0 && miss_prob_max <= 0.0 && false_positives_max <= 0.0 &&
+           position_noise_max <= 0.0 && latency_steps_max <= 0;
   }
+  bool ranged() const {
+    return miss_prob_max >= 0.0 || false_positives_max >= 0.0 || position_noise_max >= 0.0 ||
+           latency_steps_max >= 0;
+  }
+  // The largest latency any episode can have (sizes the pipeline).
+  int max_latency() const { return latency_steps_max > latency_steps ? latency_steps_max : latency_steps; }
+  // The levels of one episode from four uniforms in [0, 1): X + u * (X_max - X) where ranged.
+  DetectorParams drawn(const double u[4]) const;
 
   // The parameter table (see ScenarioParams::for_each_field).
   template <typename Self, typename F>
@@ -46,6 +64,10 @@ struct DetectorParams {
     f("false_positives", self.false_positives, ParamRule::in(0.0, kMaxFalsePositives));
     f("position_noise", self.position_noise, ParamRule::at_least(0.0));
     f("latency_steps", self.latency_steps, ParamRule::in(0, kMaxDetectorLatency));
+    f("miss_prob_max", self.miss_prob_max, ParamRule::in(-1.0, 1.0));  // -1 or >= miss_prob
+    f("false_positives_max", self.false_positives_max, ParamRule::in(-1.0, kMaxFalsePositives));
+    f("position_noise_max", self.position_noise_max, ParamRule::at_least(-1.0));
+    f("latency_steps_max", self.latency_steps_max, ParamRule::in(-1, kMaxDetectorLatency));
   }
 };
 
@@ -67,6 +89,10 @@ class Detector {
   // Starts the episode of `seed`: an empty pipeline and the detector stream of that seed.
   void reset(std::uint64_t seed);
 
+  // The fault levels of the episode from now on (fixed values, no ranges; latency at most the
+  // constructor's max_latency()). Call after reset.
+  void set_levels(const DetectorParams& levels);
+
   // One scan at step `step` (0 at the episode start, then one more per call): `visible` flags
   // the humans the laser sees. Returns the detections to use now, humans in index order, then
   // phantoms.
@@ -78,7 +104,7 @@ class Detector {
   const std::vector<Detection>& current() const;
 
  private:
-  DetectorParams params_;
+  DetectorParams params_;  // the levels in use (set_levels)
   double angle_min_, fov_;
   double phantom_radius_, phantom_range_min_, phantom_range_max_;
   Rng rng_;

@@ -96,6 +96,15 @@ def read_yaml(path: Path) -> dict:
 
 def _coerce(value: Any, typ, f: dataclasses.Field, where: str):
     meta = f.metadata
+    if meta.get("ranged") and isinstance(value, (list, tuple)):
+        # A per-episode range [lo, hi] of a scalar field; [v, v] is the single value v.
+        if len(value) != 2:
+            raise ConfigError(f"{where}: expected a value or a range [lo, hi], got {value!r}")
+        scalar = dataclasses.field(metadata={**meta, "ranged": False})
+        lo, hi = (_coerce(v, typ, scalar, f"{where}[{i}]") for i, v in enumerate(value))
+        if hi < lo:
+            raise ConfigError(f"{where}: a range [lo, hi] needs lo <= hi, got {value!r}")
+        return lo if lo == hi else (lo, hi)
     origin = typing.get_origin(typ)
     if typ is bool:
         if not isinstance(value, bool):
@@ -282,7 +291,7 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
 # Sections added after results were made with this schema: left out of the hash while at their
 # defaults, so a config that does not use them keeps its hash (a sweep still resumes its runs).
 HASH_OMITS_AT_DEFAULT = ("env.detector", "ppo.rl_trains_encoder", "model.rl_features",
-                         "model.action_dist")
+                         "model.action_dist", "env.scenario.robot_visible")
 
 
 def config_hash(cfg: Config) -> str:

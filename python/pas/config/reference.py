@@ -90,7 +90,8 @@ def markdown_reference() -> str:
         lines.append("|---|---|---|---|---|")
         for f in leaves:
             meta = f.metadata
-            lines.append(f"| `{prefix}{f.name}` | {f.type} | `{_value(_default(f))}` | "
+            typ = f"{f.type} or [lo, hi]" if f.metadata.get("ranged") else f.type
+            lines.append(f"| `{prefix}{f.name}` | {typ} | `{_value(_default(f))}` | "
                          f"{_cell(_range(meta))} | {_cell(meta.get('doc', ''))} |")
         lines.append("")
     return "\n".join(lines).rstrip("\n") + "\n"

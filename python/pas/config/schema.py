@@ -20,9 +20,11 @@ class ConfigError(PasError, ValueError):
     """A configuration value or file is invalid; the message names the file and key path."""
 
 
-def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None):
-    """A dataclass field with its documentation and valid range."""
-    meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices}
+def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None, ranged=False):
+    """A dataclass field with its documentation and valid range. A ``ranged`` field takes a
+    value or a per-episode range ``[lo, hi]`` (kept as a tuple; see RANGED_FIELDS)."""
+    meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices,
+            "ranged": ranged}
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda: tuple(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -38,7 +40,12 @@ class ScenarioConfig:
     time_step: float = _f(0.25, "simulation and control period [s]", lo=0, lo_open=True)
     max_steps: int = _f(200, "episode limit in steps (50 s); reaching it truncates", lo=1,
                         hi=1_000_000)
-    num_humans: int = _f(6, "humans in the crowd", lo=0, hi=1000)
+    num_humans: int = _f(6, "humans in the crowd, or a range [lo, hi]: each episode draws its "
+                         "crowd size uniformly from lo..hi (buffers take hi)", lo=0, hi=1000,
+                         ranged=True)
+    robot_visible: float = _f(0.0, "probability per episode that the humans see the robot: it "
+                              "is then an agent of their ORCA (CrowdNav's robot.visible) at its "
+                              "position with its velocity of the step before", lo=0, hi=1)
     human_radius_min: float = _f(0.3, "human radius ~ U[min, max) [m]", lo=0, lo_open=True)
     human_radius_max: float = _f(0.4, "see human_radius_min [m]", lo=0, lo_open=True)
     human_speed_min: float = _f(0.5, "human preferred speed ~ U[min, max) [m/s]", lo=0)
@@ -93,20 +100,21 @@ class GridConfig:
 class DetectorConfig:
     """Faults of the simulated person detector (docs/evaluation.md, "Detector faults").
 
-    They change only what the robot observes (the detections in O_t and the humans obs-orca
+    Each takes a value or a per-episode range ``[lo, hi]`` (each episode draws its level
+    uniformly; the latency as an integer). They change only what the robot observes (the detections in O_t and the humans obs-orca
     avoids), never G_t, rewards or collisions; all zero (the default) is a perfect detector and
     the episodes of before. Faults need ``grid_source: scan``.
     """
 
     miss_prob: float = _f(0.0, "probability that a visible human is not detected in a scan",
-                          lo=0, hi=1)
+                          lo=0, hi=1, ranged=True)
     false_positives: float = _f(0.0, "mean phantom persons per scan (Poisson), uniform by area "
                                 "in the field of view within the grid's visible range", lo=0,
-                                hi=20)
+                                hi=20, ranged=True)
     position_noise: float = _f(0.0, "sd of the Gaussian noise on each detected position, per "
-                               "axis [m]", lo=0)
+                               "axis [m]", lo=0, ranged=True)
     latency_steps: int = _f(0, "scans between a detection and its use; the first k steps of an "
-                            "episode see no detections", lo=0, hi=20)
+                            "episode see no detections", lo=0, hi=20, ranged=True)
 
 
 @dataclass
@@ -124,15 +132,35 @@ class EnvConfig:
     num_threads: int = _f(1, "C++ worker threads stepping the batch", lo=1, hi=256)
 
     def core_params(self) -> dict:
-        """The nested dict the compiled core takes: every field but PYTHON_ONLY_ENV_FIELDS."""
+        """The nested dict the compiled core takes: every field but PYTHON_ONLY_ENV_FIELDS, a
+        ranged field X as X (its value or the range's lower end) and X_max (the upper end, -1
+        for a single value)."""
         d = config_to_dict(self)
         for name in PYTHON_ONLY_ENV_FIELDS:
             d.pop(name)
+        for section, name in RANGED_FIELDS:
+            value = d[section][name]
+            lo, hi = value if isinstance(value, list) else (value, type(value)(-1))
+            d[section][name], d[section][f"{name}_max"] = lo, hi
         return d
+
+    def max_humans(self) -> int:
+        """The largest crowd of any episode."""
+        n = self.scenario.num_humans
+        return max(n) if isinstance(n, tuple) else n
+
+    def randomized(self) -> bool:
+        """Whether episodes differ in crowd size, robot visibility or detector fault levels."""
+        return (self.scenario.robot_visible > 0 or any(
+            isinstance(getattr(getattr(self, sec), name), tuple) for sec, name in RANGED_FIELDS))
 
 
 # EnvConfig fields that stay in Python (buffer dtype, thread count); the core reads all others.
 PYTHON_ONLY_ENV_FIELDS = ("grid_dtype", "num_threads")
+# (section, field) of the env fields that take a per-episode range (the core's X and X_max).
+RANGED_FIELDS = (("scenario", "num_humans"), ("detector", "miss_prob"),
+                 ("detector", "false_positives"), ("detector", "position_noise"),
+                 ("detector", "latency_steps"))
 
 
 @dataclass
