@@ -20,6 +20,7 @@ COMMANDS = {
     "curves": "training curves of one or several runs",
     "report": "a run's summary page",
     "faults": "policies under detector faults (misses, false alarms, noise)",
+    "generalize": "policies over crowd sizes, robot visibility and detector faults, paired tests",
     "collisions": "how a policy's collisions happen (bearing, approach, seen or not), beside a baseline",
     "sweep": "methods x seeds on Ray",
     "paper_table": "the paper's table from the table sweep",

@@ -44,7 +44,8 @@ from pas.eval.table import format_value
 from pas.sim.orca_policy import ORCA_METHODS
 from pas.util import PasError, atomic_write_bytes
 
-__all__ = ["parse_levels", "run_fault_study", "format_markdown", "plot_rates", "main"]
+__all__ = ["parse_levels", "run_fault_study", "format_markdown", "plot_rates",
+           "add_policy_arguments", "add_cell_arguments", "cell_overrides", "main"]
 
 DETECTOR_KEYS = tuple(f.name for f in dataclasses.fields(DetectorConfig))
 # Metrics kept per cell (each with its *_se where it has one).
@@ -207,16 +208,16 @@ def plot_rates(cells: list[dict], levels: list[dict], swept: str | None) -> byte
     return buf.getvalue()
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m pas.faults", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_policy_arguments(p: argparse.ArgumentParser) -> None:
+    """``--method`` and ``--checkpoint`` (also of pas.generalize): see ``_policies``."""
     p.add_argument("--method", action="append", default=[], choices=ORCA_METHODS,
                    help="a model-based policy (repeatable)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="DIR|FILE.pt",
                    help="a learned policy: run folder or weights file (repeatable)")
-    p.add_argument("--sweep", metavar="KEY=V1,V2,...", help="one env.detector key, its values")
-    p.add_argument("--level", action="append", default=[], metavar="K=V[,K=V...]",
-                   help="one fault level of env.detector values (repeatable)")
+
+
+def add_cell_arguments(p: argparse.ArgumentParser) -> None:
+    """The config of every cell (also of pas.generalize): see ``cell_overrides``."""
     p.add_argument("--config", metavar="F", action="append", default=[],
                    help="YAML overrides for every cell (repeatable)")
     p.add_argument("--set", metavar="K=V", action="append", default=[], dest="overrides",
@@ -225,6 +226,26 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed-base", type=nonneg_int, help="first test seed (eval.seed_base)")
     p.add_argument("--num-envs", type=positive_int, help="envs stepped together (eval.num_envs)")
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), help="for checkpoints")
+
+
+def cell_overrides(args: argparse.Namespace) -> list[str]:
+    """The ``--set`` overrides, then ``--episodes`` / ``--seed-base`` / ``--num-envs``."""
+    overrides = list(args.overrides)
+    for flag, key in ((args.episodes, "eval.episodes"), (args.seed_base, "eval.seed_base"),
+                      (args.num_envs, "eval.num_envs")):
+        if flag is not None:
+            overrides.append(f"{key}={flag}")
+    return overrides
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m pas.faults", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_policy_arguments(p)
+    p.add_argument("--sweep", metavar="KEY=V1,V2,...", help="one env.detector key, its values")
+    p.add_argument("--level", action="append", default=[], metavar="K=V[,K=V...]",
+                   help="one fault level of env.detector values (repeatable)")
+    add_cell_arguments(p)
     p.add_argument("--out", required=True, metavar="DIR",
                    help="folder for faults.json, faults.md, faults.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -238,11 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     policies = _policies(args.method, args.checkpoint)
     out = Path(args.out)
     check_writable_dir(out)
-    overrides = list(args.overrides)
-    for flag, key in ((args.episodes, "eval.episodes"), (args.seed_base, "eval.seed_base"),
-                      (args.num_envs, "eval.num_envs")):
-        if flag is not None:
-            overrides.append(f"{key}={flag}")
+    overrides = cell_overrides(args)
     for pol in policies:  # every ORCA cell's config is valid before any episode runs
         if pol["method"] is not None:
             _cell_configs(pol, levels, args.config, overrides, None)
