@@ -104,3 +104,34 @@ def test_reconstruction_is_scores_blank_and_perfect_decodes():
     empty = image_similarity(torch.zeros(50, 50).numpy(), frames[0, 0].numpy())["occupied"]
     assert bad["is_occupied"] == float(empty) > 0
     assert bad["blank_share"] == 1.0 and bad["frames"] == 10
+
+
+def _main(tmp_path, name, *extra):
+    from pas.learn.pretrain import main
+
+    out = tmp_path / name
+    main(["--out", str(out), "--config", "configs/gt_vae_fast.yaml", "--set",
+          "pretrain.train_episodes=3", "pretrain.val_episodes=2", "pretrain.test_episodes=2",
+          "pretrain.epochs=1", "model.channels=[4,4,8,4]", "model.latent_dim=16", *extra])
+    return torch.load(out / "gt_vae.pt", weights_only=True)["model"]
+
+
+def test_init_starts_from_another_gt_vae_and_refuses_a_mismatch(tmp_path):
+    import pytest
+
+    from pas.util import PasError
+
+    first = _main(tmp_path, "a")
+    # From a's weights at a vanishing learning rate: the convolutions stay a's.
+    tuned = _main(tmp_path, "b", f"pretrain.init={tmp_path / 'a' / 'gt_vae.pt'}",
+                  "pretrain.learning_rate=1e-12", "env.scenario.num_humans=[2,9]")
+    fresh = _main(tmp_path, "c", "pretrain.learning_rate=1e-12", "train.seed=1")
+    convs = [k for k, v in first.items() if k.endswith("weight") and v.dim() == 4]
+    assert convs and all(torch.allclose(tuned[k], first[k], atol=1e-6) for k in convs)
+    assert not all(torch.allclose(fresh[k], first[k], atol=1e-6) for k in convs)
+    with pytest.raises(PasError, match="pretrain.init"):  # another architecture
+        _main(tmp_path, "d", f"pretrain.init={tmp_path / 'a' / 'gt_vae.pt'}",
+              "model.latent_dim=8")
+    with pytest.raises(PasError, match="pretrain.init"):
+        _main(tmp_path, "e", f"pretrain.init={tmp_path / 'missing.pt'}")
+    assert not (tmp_path / "d").exists() and not (tmp_path / "e").exists()

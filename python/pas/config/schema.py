@@ -283,6 +283,9 @@ class PretrainConfig:
     kl_coef: float = _f(0.00025, "weight of the KL term of the ELBO", lo=0)
     driver: str = _f("gt-orca", "robot policy driving the collection episodes",
                      choices=("gt-orca", "obs-orca"))
+    init: str = _f("", "start from this GT-VAE (a gt_vae.pt of the same channels, latent and "
+                   "grid) instead of random weights: fine-tuning on this config's crowd; "
+                   "empty: random weights")
 
 
 @dataclass

@@ -7,7 +7,8 @@
    (``pretrain.driver``; upstream: ORCA too), on three disjoint seed ranges: train / val / test
    (``pretrain.*_episodes``, ``pretrain.*_seed_base``; upstream 1000 / 100 / 200 episodes).
    Every step's G_t is kept, from the first observation of an episode to the one before its end.
-2. Train the GT-VAE on single frames with the ELBO (summed squared error / batch + kl_coef * KL),
+2. Train the GT-VAE (from random weights, or from ``pretrain.init``'s: fine-tuning a GT-VAE
+   of another crowd on this one) on single frames with the ELBO (summed squared error / batch + kl_coef * KL),
    Adam (lr 1e-3, weight decay 1e-5), batch 16, shuffled, last partial batch dropped (upstream).
 3. After every epoch: validation loss (eval mode: BatchNorm running statistics, latent mean),
    TensorBoard scalars (losses, training frames/s), ``latest.pt`` (everything ``--resume``
@@ -35,7 +36,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pas.learn.agent import configure_torch, resolve_device
+from pas.learn.agent import configure_torch, load_gt_vae_weights, resolve_device
+from pas.resources import find_data
 from pas.config import Config, ConfigError, config_to_dict, load_config, save_config
 from pas.util import PasError, atomic_write_bytes
 from pas.sim.envs import CrowdVectorEnv
@@ -292,6 +294,17 @@ def fit_vae(model: GTVAE, data: dict, pc, device, out: Path, gen: torch.Generato
             "stopped": stopped, "train_s": train_s, "train_frames_per_s": fps}
 
 
+def _check_init(cfg: Config) -> None:
+    """pretrain.init must be a GT-VAE of this config's architecture: fails before any work."""
+    model = GTVAE(cfg.model.channels, cfg.model.latent_dim, grid_size=cfg.env.grid.size)
+    try:
+        load_gt_vae_weights(model, find_data(cfg.pretrain.init))
+    except FileNotFoundError as e:
+        raise PasError(f"pretrain.init: {e}") from None
+    except ConfigError as e:
+        raise PasError(f"pretrain.init: {e}") from None
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     cfg = load_config(args.config, cli_overrides(args))
@@ -309,6 +322,8 @@ def main(argv=None) -> int:
                            f"with the same --config/--set, or use another --out")
         resume = load_checkpoint(out / "latest.pt", "cpu")
         print(f"pas.pretrain: resuming {out} after epoch {resume['epoch']}")
+    if pc.init:
+        _check_init(cfg)
     device = prepare_run(cfg, out, "pas.pretrain")
 
     t0 = time.perf_counter()
@@ -323,6 +338,10 @@ def main(argv=None) -> int:
 
     model = GTVAE(cfg.model.channels, cfg.model.latent_dim,
                   grid_size=cfg.env.grid.size).to(device)
+    if pc.init and resume is None:
+        load_gt_vae_weights(model, find_data(pc.init))
+        model.train()
+        print(f"pas.pretrain: starting from the weights of {pc.init}")
     result = fit_vae(model, data, pc, device, out, torch.Generator().manual_seed(cfg.train.seed),
                      resume)
     model.load_state_dict(result.pop("best_state"))
