@@ -52,6 +52,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     del d["model"]["rl_features"]
     del d["model"]["action_dist"]
     del d["env"]["scenario"]["robot_visible"]
+    del d["pretrain"]["init"]
     before = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     assert config_hash(Config()) == before
     assert config_hash(load_config([], ["env.detector.latency_steps=1"])) != before
@@ -60,6 +61,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     assert config_hash(load_config([], ["model.action_dist=squashed"])) != before
     assert config_hash(load_config([], ["env.scenario.robot_visible=0.5"])) != before
     assert config_hash(load_config([], ["env.scenario.num_humans=[2,15]"])) != before
+    assert config_hash(load_config([], ["pretrain.init=x.pt"])) != before
 
 
 def _detections_over(cfg, steps: int) -> list[np.ndarray]:
