@@ -291,7 +291,8 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
 # Sections added after results were made with this schema: left out of the hash while at their
 # defaults, so a config that does not use them keeps its hash (a sweep still resumes its runs).
 HASH_OMITS_AT_DEFAULT = ("env.detector", "ppo.rl_trains_encoder", "model.rl_features",
-                         "model.action_dist", "env.scenario.robot_visible", "pretrain.init")
+                         "model.action_dist", "env.scenario.robot_visible", "pretrain.init",
+                         "model.state_frame")
 
 
 def config_hash(cfg: Config) -> str:

@@ -207,6 +207,11 @@ class ModelConfig:
                           "limit, holonomic as the velocity change inside the acceleration disk, "
                           "with the exact log-probability of the applied action)",
                           choices=("gaussian", "squashed"))
+    state_frame: str = _f("world", "the robot state the policy reads: world (as the env gives it: "
+                          "goal offset and velocity in the world frame, the raw heading) or robot "
+                          "(unicycle: both rotated into the robot's frame, the heading as cos "
+                          "and sin; inside the model, the driver is unchanged)",
+                          choices=("world", "robot"))
     rl_features: bool = _f(False, "the policy also reads the same grids through a CNN of its own "
                            "(the FE methods' encoder) that only the RL losses train, beside the "
                            "VAE latent; with ppo.rl_trains_encoder false the latent stays the "

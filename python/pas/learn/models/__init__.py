@@ -7,6 +7,7 @@ from pas.config import Config, ConfigError
 from pas.learn.models.actions import LimitSquash, squash_for
 from pas.learn.models.encoders import CNNFeatureExtractor, PaSEncoder
 from pas.learn.models.policy import OnRobotPolicy, RecurrentActorCritic
+from pas.learn.models.state import RobotFrame
 from pas.learn.models.vae import GTVAE, Decoder, GaussianEncoder, elbo_loss, gaussian_kl
 
 __all__ = ["GTVAE", "Decoder", "GaussianEncoder", "PaSEncoder", "CNNFeatureExtractor",
@@ -60,6 +61,9 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
     m = cfg.model
     c_in = input_channels(cfg)
     size = cfg.env.grid.size
+    if m.state_frame == "robot" and cfg.env.scenario.kinematics != "unicycle":
+        raise ConfigError("model.state_frame: 'robot' is for the unicycle (a holonomic robot's "
+                          "heading is always 0: its state is in the robot's frame already)")
     if m.rl_features and m.encoder != "vae":
         raise ConfigError(f"model.rl_features: method {cfg.method} reads its grids through a CNN "
                           f"already; it is for the VAE encoders")
@@ -79,4 +83,5 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
                                 rnn_input=m.rnn_input, rnn_hidden=m.rnn_hidden,
                                 actor_hidden=m.actor_hidden, critic_hidden=m.critic_hidden,
                                 gt_vae=gt_vae, rl_encoder=rl_encoder,
-                                action_squash=squash_for(cfg))
+                                action_squash=squash_for(cfg),
+                                state_frame=RobotFrame() if m.state_frame == "robot" else None)

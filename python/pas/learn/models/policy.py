@@ -65,7 +65,8 @@ class RecurrentActorCritic(nn.Module):
                  rnn_input: int = 64, rnn_hidden: int = 128, actor_hidden: int = 128,
                  critic_hidden=(128, 32), init_log_std: float = 0.0,
                  gt_vae: Optional[GTVAE] = None, rl_encoder: Optional[nn.Module] = None,
-                 action_squash: Optional[LimitSquash] = None):
+                 action_squash: Optional[LimitSquash] = None,
+                 state_frame: Optional[nn.Module] = None):
         super().__init__()
         self.encoder = encoder
         self.rl_encoder = rl_encoder
@@ -76,7 +77,10 @@ class RecurrentActorCritic(nn.Module):
         self.reads_dim = self.latent_dim + (0 if rl_encoder is None else int(rl_encoder.latent_dim))
         self.state_dim = int(state_dim)
         self.rnn_hidden = int(rnn_hidden)
-        self.state_embed = init_orthogonal(nn.Linear(state_dim, state_embed))
+        # model.state_frame (models/state.py): the state the embedding reads; None: as given.
+        self.state_frame = state_frame if state_frame is not None else nn.Identity()
+        extra = int(getattr(state_frame, "out_extra", 0))
+        self.state_embed = init_orthogonal(nn.Linear(state_dim + extra, state_embed))
         self.rnn_in = init_orthogonal(nn.Linear(state_embed + self.reads_dim, rnn_input))
         self.gru = nn.GRU(rnn_input, rnn_hidden)
         for name, p in self.gru.named_parameters():
@@ -153,7 +157,7 @@ class RecurrentActorCritic(nn.Module):
              episode_start: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """One step: x (B, reads_dim) the policy's input (``reads``), state (B, S), hidden
         (B, H), episode_start (B,) -> (f, hidden)."""
-        x = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=1)))
+        x = F.relu(self.rnn_in(torch.cat([self.state_embed(self.state_frame(state)), z], dim=1)))
         h = hidden * (1.0 - episode_start).unsqueeze(1)
         out, h = self.gru(x.unsqueeze(0), h.unsqueeze(0))
         return self.rnn_out(out[0]), h[0]
@@ -168,7 +172,7 @@ class RecurrentActorCritic(nn.Module):
         for the envs that start one there). A 32-step rollout has only a few such steps.
         """
         T, B = state.shape[:2]
-        x = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=2)))
+        x = F.relu(self.rnn_in(torch.cat([self.state_embed(self.state_frame(state)), z], dim=2)))
         inner = (torch.nonzero(episode_start[1:].any(dim=1)).flatten() + 1).tolist()
         starts = [0, *inner, T]
         h = hidden0.unsqueeze(0)
@@ -284,6 +288,7 @@ class OnRobotPolicy(nn.Module):
         self.in_channels = model.in_channels
         self.encoder = model.encoder
         self.rl_encoder = model.rl_encoder
+        self.state_frame = model.state_frame
         self.state_embed = model.state_embed
         self.rnn_in = model.rnn_in
         self.gru = model.gru
@@ -300,7 +305,7 @@ class OnRobotPolicy(nn.Module):
         z = self.encoder(x)[0]
         if self.rl_encoder is not None:
             z = torch.cat([self.rl_encoder(x)[0], z], dim=1)
-        u = F.relu(self.rnn_in(torch.cat([self.state_embed(state), z], dim=1)))
+        u = F.relu(self.rnn_in(torch.cat([self.state_embed(self.state_frame(state)), z], dim=1)))
         out, h = self.gru(u.unsqueeze(0), hidden.unsqueeze(0))
         action = self.action_mean(self.actor(self.rnn_out(out[0])))
         if self.action_squash is not None:
