@@ -1,6 +1,7 @@
 """pas.generalize: tiny real reports (ORCA baselines, a detector level, robot visibility, a random
-learned checkpoint), the paired tests recomputed from the per-seed outcomes, and bad arguments
-failing before any output."""
+learned checkpoint), the paired tests recomputed from the per-seed outcomes, bad arguments
+failing before any output, cells reused from a stored report, and a checkpoint trained on a
+randomised crowd tested on exactly the cell's crowd, visibility and detector."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import json
 import pytest
 from scipy.stats import binomtest
 
-from pas.config import ScenarioConfig, config_hash, load_config
+import pas.eval.generalize as generalize
+from pas.config import DetectorConfig, ScenarioConfig, config_hash, load_config, save_config
 from pas.eval.generalize import main, parse_humans, parse_visible
 from pas.util import PasError
 
@@ -75,7 +77,7 @@ def test_orca_report_over_two_crowds(tmp_path, capsys):
     check_cells_and_tests(res)
     assert res["policies"] == ["gt-orca", "obs-orca"] and res["reference"] == "gt-orca"
     assert res["humans"] == [2, 4] and res["seed_base"] == 1000
-    assert [s["label"] for s in res["settings"]] == ["visible=0, default detector"]
+    assert [s["label"] for s in res["settings"]] == ["visible=0, perfect detector"]
     assert res["command"].startswith("python -m pas.generalize --method gt-orca")
     cells = {(c["policy"], c["humans"]): c for c in res["cells"]}
     assert cells[("gt-orca", 2)]["outcomes"] == "ssssss"  # seeds 1000..1005, two humans
@@ -121,8 +123,7 @@ def test_robot_visible_axis(tmp_path):
 def test_checkpoint_is_the_default_reference(tmp_path):
     run = random_checkpoint(tmp_path / "random_pas")
     res = report(tmp_path / "r", "--method", "gt-orca", "--checkpoint", str(run), "--humans",
-                 "2", "--episodes", "3", "--set", "env.scenario.max_steps=40", "--device", "cpu",
-                 "--threads", "1")
+                 "2", "--episodes", "3", "--set", "env.scenario.max_steps=40", "--device", "cpu")
     check_cells_and_tests(res)
     assert res["reference"] == "random_pas"
     cell = next(c for c in res["cells"] if c["policy"] == "random_pas")
@@ -141,6 +142,9 @@ def test_checkpoint_is_the_default_reference(tmp_path):
     (["--set", "env.scenario.time_step=-1"], "time_step"),
     (["--config", "/nonexistent/file.yaml"], "file.yaml"),
     (["--reference", "nobody"], "--reference 'nobody'"),
+    (["--set", "env.scenario.num_humans=4"], "num_humans is an axis .*use --humans"),
+    (["--set", "env.scenario.robot_visible=1"], "robot_visible is an axis .*use --visible"),
+    (["--set", "env.scenario={num_humans: [2, 8]}"], "use --humans"),
 ])
 def test_bad_arguments_fail_before_any_output(tmp_path, args, message):
     out = tmp_path / "r"
@@ -159,3 +163,137 @@ def test_unwritable_out_and_the_command_line(tmp_path):
                 str(tmp_path / "r"))
     assert r.returncode == 1 and "pas.generalize: --humans 'x'" in r.stderr, r.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_threads_default_to_one():
+    assert generalize._parser().parse_args(["--out", "x"]).threads == 1
+
+
+class Spy:
+    """Counts the cells played (``run_evaluation`` calls); raises KeyboardInterrupt at call
+    ``stop`` (an interrupted report)."""
+
+    def __init__(self, monkeypatch, stop: int | None = None):
+        self.calls, self.stop, self.real = 0, stop, generalize.run_evaluation
+        monkeypatch.setattr(generalize, "run_evaluation", self)
+
+    def __call__(self, *args, **kwargs):
+        self.calls += 1
+        if self.calls == self.stop:
+            raise KeyboardInterrupt
+        return self.real(*args, **kwargs)
+
+
+def test_stored_cells_are_reused(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "r"
+    args = ["--humans", "2,4", "--episodes", "4"]
+    spy = Spy(monkeypatch)
+    first = report(out, "--method", "gt-orca", *args)
+    assert spy.calls == 2 and first["complete"] and first["reused_cells"] == 0
+    # One more policy: only its cells are played; the stored ones come back as they were.
+    second = report(out, "--method", "gt-orca", "--method", "obs-orca", *args)
+    check_cells_and_tests(second)
+    assert spy.calls == 4 and second["reused_cells"] == 2
+    assert second["cells"][:2] == first["cells"]
+    assert "4 cells (2 reused from generalization.json, 2 played)" in capsys.readouterr().out
+    # --fresh plays all of them again, to the same outcomes.
+    fresh = report(out, "--method", "gt-orca", "--method", "obs-orca", *args, "--fresh")
+    assert spy.calls == 8 and fresh["reused_cells"] == 0
+    assert [c["outcomes"] for c in fresh["cells"]] == [c["outcomes"] for c in second["cells"]]
+    # Other episodes: nothing matches; the stored cells not in the plan are dropped.
+    other = report(out, "--method", "obs-orca", "--humans", "2", "--episodes", "5")
+    assert spy.calls == 9 and other["reused_cells"] == 0
+    assert [(c["policy"], c["humans"], c["episodes"]) for c in other["cells"]] == \
+        [("obs-orca", 2, 5)]
+
+
+def test_an_interrupted_report_goes_on_where_it_stopped(tmp_path, monkeypatch):
+    out = tmp_path / "r"
+    args = ["--humans", "2,4", "--episodes", "3"]
+    spy = Spy(monkeypatch)
+    report(out, "--method", "gt-orca", *args)
+    table = (out / "generalization.md").read_text()
+    spy.stop = 4  # the second cell of obs-orca, first in the plan
+    with pytest.raises(KeyboardInterrupt):
+        main(["--method", "obs-orca", "--method", "gt-orca", *args, "--quiet", "--out", str(out)])
+    # The JSON holds the cell played and the stored ones still in the plan; md and png wait.
+    partial = json.loads((out / "generalization.json").read_text())
+    assert not partial["complete"] and partial["paired_tests"] == []
+    assert [(c["policy"], c["humans"]) for c in partial["cells"]] == [
+        ("obs-orca", 2), ("gt-orca", 2), ("gt-orca", 4)]
+    assert (out / "generalization.md").read_text() == table
+    res = report(out, "--method", "obs-orca", "--method", "gt-orca", *args)
+    check_cells_and_tests(res)
+    assert spy.calls == 5 and res["reused_cells"] == 3 and res["complete"]
+
+
+@pytest.mark.parametrize("text", ["{not json", '{"cells": 3}', '{"cells": [{"policy": "x"}]}'])
+def test_an_unreadable_report_is_refused_and_kept(tmp_path, monkeypatch, text):
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "generalization.json").write_text(text)
+    spy = Spy(monkeypatch)
+    with pytest.raises(PasError, match="generalization.json: not a readable .*--fresh"):
+        main(["--method", "gt-orca", "--humans", "2", "--episodes", "2", "--out", str(out)])
+    assert spy.calls == 0 and (out / "generalization.json").read_text() == text
+    assert [p.name for p in out.iterdir()] == ["generalization.json"]
+    assert report(out, "--method", "gt-orca", "--humans", "2", "--episodes", "2",
+                  "--fresh")["complete"]
+
+
+def randomised_checkpoint(run):
+    """``random_checkpoint`` whose config trains on a randomised crowd: a crowd range, humans
+    who see the robot and detector faults (one a range); and the plain config of before."""
+    run = random_checkpoint(run)
+    plain = load_config([run / "config.yaml"])
+    cfg = load_config([], ["env.scenario.num_humans=[2, 15]", "env.scenario.robot_visible=0.5",
+                           "env.detector.miss_prob=[0, 0.3]", "env.detector.latency_steps=1"],
+                      base=plain)
+    assert cfg.env.randomized() and not plain.env.randomized()
+    save_config(cfg, run / "config.yaml")
+    return run, plain
+
+
+def test_a_randomised_checkpoint_plays_exactly_the_cell(tmp_path):
+    run, plain = randomised_checkpoint(tmp_path / "random_pas")
+    policies = generalize._policies(["obs-orca"], [str(run)])
+    settings = generalize.make_settings(["0", "1"], [])
+    overrides = ["eval.episodes=2"]
+    jobs = generalize._plan(policies, settings, [3, 5], [], overrides, "cpu")
+    assert len(jobs) == 2 * 2 * 2
+    for pol, _, st, h, cfg in jobs:
+        assert cfg.env.scenario.num_humans == h and cfg.env.detector == DetectorConfig()
+        assert cfg.env.scenario.robot_visible == st["visible"]
+        assert cfg.env.randomized() == bool(st["visible"])  # no range left
+        if pol["checkpoint"]:  # the config of a checkpoint trained on the plain crowd
+            sets = ([f"env.scenario.robot_visible={st['visible']}"] if st["visible"] else [])
+            want = load_config([], [*overrides, *sets, f"env.scenario.num_humans={h}"],
+                               base=plain)
+            assert config_hash(cfg) == config_hash(want)
+    # A level sets its keys, the others stay perfect; a --config file's robot_visible gives way.
+    extra = tmp_path / "visible.yaml"
+    extra.write_text("env:\n  scenario:\n    robot_visible: 0.5\n")
+    jobs = generalize._plan(policies, generalize.make_settings(["0"], ["position_noise=0.1"]),
+                            [4], [str(extra)], overrides, "cpu")
+    for _, _, _, _, cfg in jobs:
+        assert cfg.env.detector == DetectorConfig(position_noise=0.1)
+        assert cfg.env.scenario.robot_visible == 0 and cfg.env.scenario.num_humans == 4
+
+
+def test_a_checkpoint_cell_is_reused_while_its_weights_stay(tmp_path, monkeypatch):
+    torch = pytest.importorskip("torch")
+    run, _ = randomised_checkpoint(tmp_path / "random_pas")
+    out = tmp_path / "r"
+    args = ["--checkpoint", str(run), "--humans", "2", "--episodes", "2", "--set",
+            "env.scenario.max_steps=20", "--device", "cpu"]
+    spy = Spy(monkeypatch)
+    first = report(out, *args)
+    cell = first["cells"][0]
+    assert cell["setting"] == "visible=0, perfect detector" and len(cell["weights_sha256"]) == 64
+    assert report(out, *args)["cells"] == first["cells"] and spy.calls == 1
+    weights = torch.load(run / "best.pt", weights_only=True)
+    next(iter(weights["model"].values())).add_(0.01)
+    torch.save(weights, run / "best.pt")
+    res = report(out, *args)
+    assert spy.calls == 2 and res["reused_cells"] == 0
+    assert res["cells"][0]["weights_sha256"] != cell["weights_sha256"]
