@@ -28,7 +28,7 @@ random inputs), milliseconds:
   learn_norm_refresh_ms / _stride4_ms  the BatchNorm refresh over all 512 frames / over 128
 
 With ``--training [--preset quick|paper|NAME] [--steps N] [--threads K] [--set KEY=VALUE ...]``,
-instead: a short real training (``pas.learn.train``) of the preset (quick: configs/quick_fast.yaml,
+instead: a short real training (``pas.learn.timing``) of the preset (quick: configs/quick_fast.yaml,
 the preset of the shipped policy and the paper table; paper: configs/paper.yaml +
 configs/pas_vae.yaml; NAME: configs/NAME.yaml, the current folder's or the shipped one) with a GT-VAE of
 random weights written to a temporary folder and no validation inside the run, timed over the
@@ -48,7 +48,6 @@ import json
 import os
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
@@ -58,6 +57,7 @@ from pas import _core
 from pas.sim import orca
 from pas.config import EnvConfig
 from pas.sim.envs import core_params, make_buffers
+from pas.learn.timing import PIECES, short_run_config, timed_training
 from pas.resources import find_data
 from pas.util import PasError
 
@@ -201,13 +201,13 @@ def run_learning(quick: bool = False, repeats: int = 5) -> dict:
 
 # The quick preset is the one the shipped policy and the paper table are trained with.
 PRESETS = {"quick": ("quick_fast.yaml",), "paper": ("paper.yaml", "pas_vae.yaml")}
-PIECES = ("pas_targets", "gae", "forward_loss", "backward", "optimizer_step", "norm_refresh")
 
 
 def training_config(preset: str, steps: int, threads: int | None, overrides=(),
                     configs_dir: Path | None = None):
-    """The preset's config for a short timed training: total steps rounded up to at least two
-    updates, one validation episode at the end only, no checkpoint inside the run."""
+    """The preset's config for a short timed training (``pas.learn.timing.short_run_config``):
+    total steps rounded up to at least two updates, one validation episode at the end only, no
+    checkpoint inside the run."""
     from pas.config import load_config
 
     names = PRESETS.get(preset, (preset if preset.endswith(".yaml") else f"{preset}.yaml",))
@@ -218,60 +218,19 @@ def training_config(preset: str, steps: int, threads: int | None, overrides=(),
     missing = [str(f) for f in files if not f.is_file()]
     if missing:
         raise PasError(f"--preset {preset}: no {', '.join(missing)}")
-    cfg = load_config(files, list(overrides))
-    frames = cfg.ppo.num_envs * cfg.ppo.num_steps
-    updates = max(2, -(-int(steps) // frames))
-    sets = [f"ppo.total_steps={updates * frames}", "eval.val_episodes=1", "eval.num_envs=1",
-            f"train.val_interval={updates + 1}", f"train.checkpoint_interval={updates + 1}",
-            f"train.log_interval={updates + 1}", "train.keep_top=0"]
-    if threads is not None:
-        sets.append(f"train.torch_threads={threads}")
-    return load_config(files, [*overrides, *sets])
+    return short_run_config(load_config(files, list(overrides)), steps, threads)
 
 
 def run_training(preset: str = "quick", steps: int = 5000, threads: int | None = None,
                  overrides=(), device: str | None = None, async_collect: bool = False) -> dict:
     """Times a short real training of `preset` (see the module docstring)."""
-    import contextlib
-    import tempfile
-
-    import torch
-
-    from pas.learn.models import GTVAE
-    from pas.learn.pretrain import save_gt_vae
-    from pas.learn.train import train
-
     extra = [*overrides, *([f"train.device={device}"] if device else []),
              *(["train.async_collect=true"] if async_collect else [])]
-    with tempfile.TemporaryDirectory(prefix="pas_bench_") as tmp:
-        gt_path = Path(tmp) / "gt_vae.pt"
-        cfg = training_config(preset, steps, threads, [*extra, f"ppo.gt_vae={gt_path}"])
-        torch.manual_seed(cfg.train.seed)
-        save_gt_vae(GTVAE(cfg.model.channels, cfg.model.latent_dim, grid_size=cfg.env.grid.size),
-                    gt_path)
-        marks = []
-
-        def on_update(update, global_step, timer, pieces):
-            marks.append((time.perf_counter(), global_step, dict(timer.total),
-                          dict(pieces.total)))
-
-        with contextlib.redirect_stdout(sys.stderr):
-            result = train(cfg, Path(tmp) / "run", on_update=on_update)
-    (t0, s0, phases0, pieces0), (t1, s1, phases1, pieces1) = marks[0], marks[-1]
-    wall = max(t1 - t0, 1e-9)
-    share = {p: (phases1.get(p, 0.0) - phases0.get(p, 0.0)) / wall
-             for p in ("inference", "simulation", "update", "wait_actor")}
-    share.update({p: (pieces1.get(p, 0.0) - pieces0.get(p, 0.0)) / wall for p in PIECES})
-    share["other"] = 1.0 - sum(share[p] for p in ("inference", "simulation", "update",
-                                                  "wait_actor"))
-    return {"train_frames_per_s": (s1 - s0) / wall, "share": share, "warm_seconds": wall,
-            "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-            "device": str(result.get("device", cfg.train.device)), "preset": preset,
-            "steps": s1 - s0, "updates": len(marks) - 1, "num_envs": cfg.ppo.num_envs,
-            "num_steps": cfg.ppo.num_steps, "num_minibatches": cfg.ppo.num_minibatches,
-            "grid_size": cfg.env.grid.size, "channels": list(cfg.model.channels),
-            "async_collect": cfg.train.async_collect,
-            "load_average_1min": os.getloadavg()[0],
+    cfg = training_config(preset, steps, threads, extra)
+    res = timed_training(cfg)
+    items = list(res.items())
+    at = list(res).index("device") + 1  # the preset beside the device, as before
+    return {**dict(items[:at]), "preset": preset, **dict(items[at:]),
             "lower_bound": flop_lower_bound(cfg)}
 
 

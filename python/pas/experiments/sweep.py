@@ -671,7 +671,8 @@ def submission_order(specs: list[dict]) -> list[dict]:
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m pas.sweep", description=__doc__.split("\n")[0])
     p.add_argument("--config", required=True, help="sweep file (configs/sweeps/*.yaml)")
-    p.add_argument("--out", required=True, help="sweep folder (one sub-folder per row and seed)")
+    p.add_argument("--out", help="sweep folder (one sub-folder per row and seed); required "
+                   "except with --bench-training")
     p.add_argument("--address", help="join this Ray cluster (HEAD:6379, or 'auto'); default: "
                    "start a local Ray on 127.0.0.1")
     p.add_argument("--max-retries", type=int, help="retries of a failed run (default: the "
@@ -688,7 +689,20 @@ def parse_args(argv=None) -> argparse.Namespace:
                    "unlike --set seeds=..., the plan in OUT/sweep.json stays the whole file's")
     p.add_argument("--dry-run", action="store_true", help="print the plan and exit")
     p.add_argument("--no-report", action="store_true", help="do not write OUT/report.md")
-    return p.parse_args(argv)
+    b = p.add_argument_group("training benchmark (pas.experiments.bench_rows; no --out)")
+    b.add_argument("--bench-training", action="store_true", help="instead of the sweep: time a "
+                   "short real training of every selected learned row (--rows), its first seed, "
+                   "once per round in rotated order; prints frames/s per round, medians, ratios")
+    b.add_argument("--bench-steps", type=int, default=8000, help="env steps of each timed "
+                   "training, rounded up to >= 2 updates (default 8000)")
+    b.add_argument("--rounds", type=int, default=3, help="timings of every row (default 3)")
+    b.add_argument("--bench-baseline", metavar="ROW", help="the row the ratios are to "
+                   "(default: seq-obs-fe if selected, else the first selected row)")
+    b.add_argument("--bench-out", metavar="FILE.json", help="also write the results as JSON")
+    args = p.parse_args(argv)
+    if args.out is None and not args.bench_training:
+        p.error("the following arguments are required: --out")
+    return args
 
 
 def _loopback(address: str | None) -> bool:
@@ -742,8 +756,16 @@ def _fmt_rate(v) -> str:
     return "–" if not isinstance(v, (int, float)) else f"{100 * v:.1f}%"
 
 
+def _bench_training(args) -> int:
+    """--bench-training (pas.experiments.bench_rows, imported here: it imports this module)."""
+    from pas.experiments.bench_rows import run_from_args
+    return run_from_args(args)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.bench_training:
+        return _bench_training(args)
     out = Path(args.out)
     try:
         sweep = load_sweep(args.config, args.set)
