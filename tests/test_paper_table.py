@@ -1,6 +1,7 @@
 """pas.paper_table on a hand-made sweep folder: medians, means and SEs over seeds, the paired
-t-test and sign test episode by episode, the files beside --out, work in progress left out, and a
-planned row with no finished run listed as not run yet."""
+t-test and sign test episode by episode, the files beside --out, work in progress left out, a
+planned row with no finished run listed as not run yet; with --budget, the rows and the paper's
+orderings at each budget of synthetic folders, and the committed table regenerated unchanged."""
 
 from __future__ import annotations
 
@@ -154,3 +155,130 @@ def test_empty_folder_is_a_clear_error(tmp_path):
     from pas.util import PasError
     with pytest.raises(PasError, match="no finished run"):
         build_table(tmp_path)
+
+
+def _budget(root, fails: dict[str, list[int]], seeds=(0, 1, 2), plan=None):
+    """A sweep folder of one budget: every learned row in `fails` on `seeds`, failing the same
+    episodes on every seed; `plan` ({row: seeds}) its sweep.json."""
+    for row, f in fails.items():
+        learned = row not in ("obs-orca", "gt-orca")
+        for seed in (seeds if learned else (0,)):
+            _write(root, row, seed, _result(row, seed, f, learned),
+                   orca=None if learned else (0.15, 2.0))
+    if plan is not None:
+        (root / "sweep.json").write_text(json.dumps({
+            "rows": {r: {"method": r, "seeds": s} for r, s in plan.items()},
+            "runs": [{"row": r, "seed": k} for r, s in plan.items() for k in s]}))
+    return root
+
+
+def _started(root, row, seed, events=("start",)):
+    d = root / row / f"seed_{seed}"
+    d.mkdir(parents=True)
+    (d / "attempts.jsonl").write_text("".join(json.dumps({"event": e}) + "\n" for e in events))
+
+
+@pytest.fixture
+def budgets(tmp_path):
+    six = [1000, 1001, 1002, 1003, 1004, 1005]
+    # at "small": pas-vae above obs-fe on 6 of 10 episodes, seq-obs-fe started on one seed
+    # only, seq-gt-vae started and failed; obs-orca is only here
+    small = _budget(tmp_path / "small", {REF: [], "obs-fe": six, "obs-orca": [1000, 1001]},
+                    plan={REF: [0, 1, 2], "obs-fe": [0, 1, 2], "seq-obs-fe": [0, 1, 2],
+                          "obs-orca": [0]})
+    _started(small, "seq-obs-fe", 1)
+    _started(small, "seq-gt-vae", 0, ("start", "failed"))
+    # at "big": obs-fe above pas-vae, seq-obs-fe level with it, no plan, no ORCA row
+    big = _budget(tmp_path / "big", {REF: six, "obs-fe": [], "seq-obs-fe": six})
+    _started(big, REF, 3)
+    return [("small", small), ("big", big)]
+
+
+def test_orderings_at_each_budget(budgets):
+    from pas.eval.paper_table import build_budgets
+    bt = build_budgets(budgets)
+    assert [b["label"] for b in bt["budgets"]] == ["small", "big"]
+    assert bt["orca_from"] == {"obs-orca": "small"}
+    rows = {r["row"]: r for r in bt["rows"]}
+    assert list(rows) == ["obs-orca", "obs-fe", "seq-obs-fe", REF]  # seq-gt-vae only failed
+    # the ORCA row found only at "small" is the same run at "big"
+    assert rows["obs-orca"]["at"]["big"]["success_rate"] == rows["obs-orca"]["at"]["small"][
+        "success_rate"] and rows["obs-orca"]["at"]["big"]["seeds"] == [0]
+    assert rows["seq-obs-fe"]["at"]["small"]["seeds"] == []
+    assert rows["seq-obs-fe"]["at"]["small"]["running_seeds"] == [1]
+    assert rows[REF]["at"]["big"]["running_seeds"] == [3]
+    assert rows[REF]["at"]["big"]["success_rate"]["median"] == pytest.approx(0.4)
+    o = {(x["a"], x["b"]): x["at"] for x in bt["orderings"]}
+    fe, seq, oracle, orca = (o[REF, "obs-fe"], o[REF, "seq-obs-fe"], o["seq-gt-vae", REF],
+                             o[REF, "obs-orca"])
+    assert fe["small"]["verdict"] == "holds" and fe["small"]["diff"] == pytest.approx(0.6)
+    assert fe["small"]["t_p"] < 0.05 and fe["small"]["seeds"] == [3, 3]
+    assert (fe["small"]["a_better"], fe["small"]["b_better"]) == (6, 0)
+    assert fe["small"]["p"] == pytest.approx(2 / 2 ** 6)  # the sign test: 3 seeds against 3
+    assert fe["big"]["verdict"] == "reversed" and fe["big"]["diff"] == pytest.approx(-0.6)
+    assert seq["small"] == {"verdict": "not run", "missing": ["seq-obs-fe"]}
+    assert seq["big"]["verdict"] == "not significant" and seq["big"]["diff"] == 0
+    assert oracle["small"]["verdict"] == oracle["big"]["verdict"] == "not run"
+    # pas-vae against the one ORCA run of "small", at both budgets (no sign test: 3 against 1)
+    assert orca["small"]["seeds"] == orca["big"]["seeds"] == [3, 1]
+    assert orca["small"]["diff"] == pytest.approx(0.2) and orca["small"]["p"] is None
+    assert orca["small"]["verdict"] == "not significant"
+    assert orca["big"]["diff"] == pytest.approx(-0.4)
+
+
+def test_command_with_budgets(budgets, tmp_path):
+    small, big = (str(d) for _, d in budgets)
+    alone, both = tmp_path / "alone" / "t.md", tmp_path / "both" / "t.md"
+    assert main([small, "--out", str(alone)]) == 0
+    assert main([small, "--out", str(both), "--budget", f"small={small}",
+                 "--budget", f"big={big}"]) == 0
+    md = both.read_text()
+    assert md.startswith(alone.read_text())  # the one-budget table, then the section
+    assert "\n## At each budget\n" in md and "## At each budget" not in alone.read_text()
+    assert "| obs-orca (ORCA, from small) | 1 | 80.0 | 80.0 | 20.0 | 1 | 80.0 | 80.0 | 20.0 |" in md
+    assert "| seq-obs-fe | 1 of 3 running | – | – | – | 3 | 40.0 | 40.0 ± 0.0 | 60.0 |" in md
+    assert f"| {REF} | 3 | 100.0 | 100.0 ± 0.0 | 0.0 | 3 of 4 (+1 running) |" in md
+    assert "| obs-fe | 3 | 40.0 | 40.0 ± 0.0 | 60.0 | 3 | 100.0 | 100.0 ± 0.0 | 0.0 |" in md
+    assert (f"| PaS-VAE above OBS-FE | {REF} vs obs-fe | small | 3 vs 3 | +60.0 ± 16.3 |") in md
+    assert "| **holds** |" in md and "| **reversed** |" in md
+    assert "| **not significant** |" in md
+    assert "not run (no finished run of seq-gt-vae) |" in md
+    assert "budgets" not in json.loads(alone.with_suffix(".json").read_text())
+    data = json.loads(both.with_suffix(".json").read_text())
+    assert [b["dir"] for b in data["budgets"]["budgets"]] == [small, big]
+    assert data["budgets"]["orderings"][0]["at"]["big"]["verdict"] == "reversed"
+    assert alone.with_suffix(".csv").read_bytes() == both.with_suffix(".csv").read_bytes()
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("small", "expected LABEL=DIR"), ("=x", "expected LABEL=DIR"), ("a=", "expected LABEL=DIR"),
+    ("a=MISSING", "not a folder"), ("a=EMPTY", "not a sweep folder"),
+    ("small=SMALL", "given twice")])
+def test_bad_budget_fails_before_writing(budgets, tmp_path, spec, message):
+    from pas.util import PasError
+    (tmp_path / "empty").mkdir()
+    spec = (spec.replace("MISSING", str(tmp_path / "missing"))
+            .replace("EMPTY", str(tmp_path / "empty")).replace("SMALL", str(budgets[0][1])))
+    out = tmp_path / "out" / "t.md"
+    with pytest.raises(PasError, match=message):
+        main([str(budgets[0][1]), "--out", str(out), "--budget", f"small={budgets[0][1]}",
+              "--budget", spec])
+    assert not out.parent.exists()
+
+
+def test_committed_table_regenerates_byte_for_byte(monkeypatch):
+    """docs/results/paper_table.{md,csv,json} are what the command makes of the committed sweep
+    folder (no --budget): the section added by --budget leaves the one-budget table as it was."""
+    from pathlib import Path
+    from pas.eval.paper_table import _clean, format_markdown, write_csv
+    root = Path(__file__).parents[1]
+    sweep = Path("docs/results/paper_table/sweep")
+    if not (root / sweep).is_dir():
+        pytest.skip("no committed sweep folder")
+    monkeypatch.chdir(root)
+    t = build_table(sweep)
+    out = Path("docs/results/paper_table.md")
+    assert format_markdown(t, out.name) == out.read_text()
+    assert write_csv(t) == out.with_suffix(".csv").read_bytes()
+    data = {k: v for k, v in t.items() if not k.startswith("_")}
+    assert json.dumps(_clean(data), indent=2) + "\n" == out.with_suffix(".json").read_text()

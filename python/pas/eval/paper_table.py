@@ -21,6 +21,27 @@ never counted) and writes, beside ``--out``:
 ``paper_table_curves.png``
     validation success against env steps, every seed of every learned row.
 
+The same sweep at several budgets (``--budget LABEL=DIR``, repeatable, the first folder usually
+among them)::
+
+    python -m pas.paper_table docs/results/paper_table/sweep --out docs/results/paper_table.md \
+        --budget 3e6=docs/results/paper_table/sweep \
+        --budget 15e6=docs/results/paper_table/sweep_15e6
+
+appends to the markdown, after the table of the first folder, the section "At each budget":
+per row and budget the finished seeds, the median and mean ± SE of success and the median
+collision rate, and the paper's orderings (``ORDERINGS``: PaS-VAE above OBS-FE and above
+Seq-OBS-FE, the oracle Seq-GT-VAE above PaS-VAE, PaS-VAE above obs-orca), each tested at each
+budget on that budget's runs alone by the paired tests below, with the verdict *holds* (A above
+B, t-test p < 0.05), *reversed* (B above A, p < 0.05), *not significant*, or *not run* (a row
+with no finished run there; *not comparable* where the two were tested on other episodes). A learned row counts at a budget its folder's finished runs only; a
+row with none shows *k of n running* while seeds of it are started and neither finished nor
+failed (``attempts.jsonl``), else *not run*. The ORCA rows do not learn: deterministic, the same
+at every budget, each is taken from the first folder that has it. The JSON has the same under
+``budgets``; the CSV and the PNGs stay those of the first folder. Without ``--budget`` the files
+are exactly the one-folder table. A ``--budget`` that is not ``LABEL=DIR``, names no sweep
+folder, or repeats a label is refused before anything is written.
+
 The paired tests, row A against row B on the same test seeds: for every test episode, the share
 of A's seeds that succeed on it and the share of B's, and their difference d. The mean of d over
 the episodes is the difference of the two rows' mean success rates; the paired t-test (two-sided,
@@ -52,7 +73,8 @@ from pas.eval.table import _failed_seeds
 from pas.sim.orca_policy import ORCA_METHODS
 from pas.util import PasError, atomic_write_bytes
 
-__all__ = ["row_summary", "sign_test", "build_table", "write_table", "main"]
+__all__ = ["row_summary", "sign_test", "build_table", "build_budgets", "parse_budgets",
+           "write_table", "main"]
 
 # The row every other one is tested against: the paper's PaS-VAE (one stream, the encoder
 # trained jointly by the RL, PaS and KL losses; docs/results/paper_table/README.md).
@@ -360,6 +382,207 @@ def format_markdown(t: dict, out_name: str) -> str:
     return "\n".join(L) + "\n"
 
 
+# The paper's orderings of the rows in test success, each "A above B", checked at every budget
+# of the "At each budget" section (--budget).
+ORDERINGS = ((REFERENCE, "obs-fe", "PaS-VAE above OBS-FE"),
+             (REFERENCE, "seq-obs-fe", "PaS-VAE above Seq-OBS-FE"),
+             ("seq-gt-vae", REFERENCE, "the oracle Seq-GT-VAE above PaS-VAE"),
+             (REFERENCE, "obs-orca", "PaS-VAE above ORCA on O_t"))
+ALPHA = 0.05  # the paired t-test's level for "holds" and "reversed"
+
+
+def parse_budgets(specs: Sequence[str]) -> list[tuple[str, Path]]:
+    """[(label, folder)] of ``--budget LABEL=DIR``; a PasError for a bad form, a folder that is
+    not a sweep folder, or a label given twice."""
+    out: list[tuple[str, Path]] = []
+    for spec in specs:
+        label, sep, folder = (x.strip() for x in spec.partition("="))
+        if not sep or not label or not folder:
+            raise PasError(f"--budget {spec!r}: expected LABEL=DIR, e.g. "
+                           "--budget 15e6=docs/results/paper_table/sweep_15e6")
+        if any(label == have for have, _ in out):
+            raise PasError(f"--budget {spec!r}: the label {label!r} is given twice")
+        d = Path(folder)
+        if not d.is_dir():
+            raise PasError(f"--budget {spec!r}: {folder}: not a folder")
+        if not (d / "sweep.json").is_file() and not any(d.glob("*/seed_*")):
+            raise PasError(f"--budget {spec!r}: {folder}: not a sweep folder (no sweep.json, "
+                           "no <row>/seed_<k>/)")
+        out.append((label, d))
+    return out
+
+
+def _last_event(path: Path) -> str | None:
+    """The last event of a run's attempts.jsonl (start, failed, done), None without one."""
+    event = None
+    try:
+        lines = path.read_text().splitlines()
+    except OSError:
+        return None
+    for line in lines:
+        try:
+            event = json.loads(line).get("event", event)
+        except (ValueError, AttributeError):
+            continue
+    return event
+
+
+def _budget_runs(folder: Path) -> dict:
+    """One budget's folder: its finished runs, the plan's seeds and methods per row, and the
+    seeds started and neither finished nor failed (attempts.jsonl), per row."""
+    rows = load_results(folder)
+    try:
+        plan = json.loads((folder / "sweep.json").read_text())
+    except (OSError, ValueError):
+        plan = {}
+    running: dict[str, list[int]] = {}
+    for d in folder.glob("*/seed_*"):
+        seed = d.name.split("_", 1)[1]
+        if (d.is_dir() and seed.isdigit() and not (d / "result.json").is_file()
+                and _last_event(d / "attempts.jsonl") == "start"):
+            running.setdefault(d.parent.name, []).append(int(seed))
+    methods = {n: r.get("method", n) for n, r in plan.get("rows", {}).items()}
+    for n, v in rows.items():
+        methods.setdefault(n, v[0]["sweep"].get("method") or v[0].get("method", n))
+    return {"rows": rows, "planned": _planned(plan, rows), "methods": methods,
+            "running": {n: sorted(s) for n, s in running.items()},
+            "total_steps": (plan.get("budget") or {}).get("total_steps")}
+
+
+def _verdict(s: dict) -> str:
+    if s["t_p"] < ALPHA and s["diff"] > 0:
+        return "holds"
+    if s["t_p"] < ALPHA and s["diff"] < 0:
+        return "reversed"
+    return "not significant"
+
+
+def build_budgets(budgets: Sequence[tuple[str, Path]]) -> dict:
+    """The rows' success and collisions and the paper's orderings (ORDERINGS) at every budget
+    (the JSON's ``budgets``). A learned row is counted at a budget from that budget's folder
+    only; an ORCA row, deterministic, from the first folder that has it, at every budget."""
+    loaded = {label: _budget_runs(Path(d)) for label, d in budgets}
+    methods: dict[str, str] = {}
+    for b in loaded.values():
+        for n, m in b["methods"].items():
+            methods.setdefault(n, m)
+    orca_from: dict[str, str] = {}
+    for label, b in loaded.items():
+        for n in b["rows"]:
+            if methods[n] in ORCA_METHODS:
+                orca_from.setdefault(n, label)
+    learned = {n for b in loaded.values() for n in [*b["rows"], *b["running"]]
+               if methods.get(n, n) not in ORCA_METHODS}
+
+    def runs(n: str, label: str) -> list[dict]:
+        return loaded[orca_from.get(n, label)]["rows"].get(n, [])
+
+    rows = []
+    for n in _table_order({}, [*orca_from, *learned], methods):
+        rec = {"row": n, "method": methods.get(n, n), "learned": n not in orca_from,
+               "orca_from": orca_from.get(n), "settings": "", "at": {}}
+        for label in loaded:
+            here = loaded[orca_from.get(n, label)]
+            at = {"seeds": [], "running_seeds": here["running"].get(n, [])}
+            if runs(n, label):
+                s = row_summary(n, runs(n, label))
+                rec["settings"] = s["settings"]
+                at.update(seeds=s["seeds"], success_rate=s["success_rate"],
+                          collision_rate=s["collision_rate"])
+            at["planned_seeds"] = sorted({*here["planned"].get(n, []), *at["seeds"],
+                                          *at["running_seeds"]})
+            rec["at"][label] = at
+        rows.append(rec)
+    orderings = []
+    for a, b, claim in ORDERINGS:
+        rec = {"a": a, "b": b, "claim": claim, "at": {}}
+        for label in loaded:
+            missing = [n for n in (a, b) if not runs(n, label)]
+            if missing:
+                rec["at"][label] = {"verdict": "not run", "missing": missing}
+                continue
+            try:
+                s = sign_test(runs(a, label), runs(b, label))
+            except PasError as e:
+                rec["at"][label] = {"verdict": "not comparable", "reason": str(e)}
+                continue
+            rec["at"][label] = {**s, "verdict": _verdict(s)}
+        orderings.append(rec)
+    return {"budgets": [{"label": label, "dir": str(d), "total_steps": loaded[label][
+                "total_steps"]} for label, d in budgets],
+            "orca_from": orca_from, "rows": rows, "orderings": orderings}
+
+
+def _budget_seeds(at: dict) -> str:
+    """'3', '1 of 3', '1 of 3 (+1 running)', '2 of 3 running' or 'not run'."""
+    n, running, planned = len(at["seeds"]), len(at["running_seeds"]), len(at["planned_seeds"])
+    if not n:
+        return f"{running} of {planned} running" if running else "not run"
+    text = str(n) if n >= planned else f"{n} of {planned}"
+    return text + (f" (+{running} running)" if running else "")
+
+
+def format_budgets(bt: dict) -> str:
+    """The markdown section "At each budget" (build_budgets)."""
+    labels = [b["label"] for b in bt["budgets"]]
+    L = ["\n## At each budget\n"]
+    L.append("The table's sweep at several budgets of env steps per learned run, each from its "
+             "own folder (`--budget LABEL=DIR` of `python -m pas.paper_table`): " + ", ".join(
+                 f"{b['label']} (`{b['dir']}`" + (f", {b['total_steps']:,} steps" if isinstance(
+                     b["total_steps"], int) else "") + ")" for b in bt["budgets"]) +
+             ". A learned row at a budget counts that folder's finished runs only. The ORCA rows "
+             "do not learn: deterministic, the same at every budget, each is taken from the "
+             "first folder that has it (" + (", ".join(
+                 f"{n}: {lab}" for n, lab in bt["orca_from"].items()) or "none found") + ").\n")
+    L.append("*seeds*: the finished seeds (*1 of 3* while seeds of that folder's plan have not "
+             "finished; *running*: seeds started and neither finished nor failed; *not run*: "
+             "no run of the row in that folder). Success and collision [%]: the median and the "
+             "mean ± SE over seeds.\n")
+    head = ["row"] + [f"{lab} {c}" for lab in labels for c in (
+        "seeds", "success median", "success mean ± SE", "collision median")]
+    L.append("| " + " | ".join(head) + " |")
+    L.append("|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|")
+    for r in bt["rows"]:
+        cells = [r["row"] + ("" if r["learned"] else f" (ORCA, from {r['orca_from']})")]
+        for lab in labels:
+            at = r["at"][lab]
+            cells.append(_budget_seeds(at))
+            if at["seeds"]:
+                cells += [*_median_mean(at["success_rate"], 100, 1),
+                          _fmt(at["collision_rate"]["median"], 100, 1)]
+            else:
+                cells += ["–"] * 3
+        L.append("| " + " | ".join(cells) + " |")
+    L.append("\n### The paper's orderings at each budget\n")
+    L.append("Each claim, row A above row B in test success, tested at each budget on that "
+             "budget's runs alone (an ORCA row from where it is), as the paired tests above: "
+             "*A − B*: the difference of the mean success rates ± its SE over the test "
+             "episodes, with the two-sided paired t-test; *better* / *worse* / *ties*: the "
+             "episodes where A's share of seeds that succeed is above / below / level with "
+             "B's, with the sign test where both rows have as many seeds. *holds*: A above B "
+             f"with p < {ALPHA}; *reversed*: B above A with p < {ALPHA}; *not significant*; "
+             "*not run*: a row has no finished run at that budget.\n")
+    L.append("| claim | A vs B | budget | seeds | A − B [points] | t-test p | better | worse | "
+             "ties | sign test p | verdict |")
+    L.append("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|")
+    for o in bt["orderings"]:
+        for lab in labels:
+            s = o["at"][lab]
+            cells = [o["claim"], f"{o['a']} vs {o['b']}", lab]
+            if "t_p" not in s:
+                why = (f"no finished run of {' and '.join(s['missing'])}" if "missing" in s
+                       else s.get("reason", ""))
+                cells += ["–"] * 7 + [f"{s['verdict']} ({why})"]
+            else:
+                sp = "–" if s["p"] is None else f"{s['p']:.3g}"
+                cells += [f"{s['seeds'][0]} vs {s['seeds'][1]}",
+                          f"{100 * s['diff']:+.1f} ± {100 * s['diff_se']:.1f}", f"{s['t_p']:.3g}",
+                          str(s["a_better"]), str(s["b_better"]), str(s["ties"]), sp,
+                          f"**{s['verdict']}**"]
+            L.append("| " + " | ".join(cells) + " |")
+    return "\n".join(L) + "\n"
+
+
 def write_csv(t: dict) -> bytes:
     fields = ["row", "method", "settings", "seeds", "planned_seeds", "total_steps", "episodes"]
     for key, *_ in METRICS:
@@ -409,16 +632,23 @@ def plot_success(t: dict) -> bytes:
     return data
 
 
-def write_table(sweep_dir: str | Path, out: str | Path) -> list[Path]:
+def write_table(sweep_dir: str | Path, out: str | Path,
+                budgets: Sequence[tuple[str, Path]] = ()) -> list[Path]:
+    """The files of the table of `sweep_dir` beside `out`; with `budgets` ([(label, folder)]),
+    the markdown ends with the section "At each budget" and the JSON has its ``budgets``."""
     sweep_dir, out = Path(sweep_dir), Path(out)
     t = build_table(sweep_dir)
+    bt = build_budgets(budgets) if budgets else None
     out.parent.mkdir(parents=True, exist_ok=True)
     stem = out.with_suffix("")
     files = [out, stem.with_suffix(".csv"), stem.with_suffix(".json"),
              Path(f"{stem}_success.png")]
-    atomic_write_bytes(files[0], format_markdown(t, out.name).encode())
+    md = format_markdown(t, out.name) + (format_budgets(bt) if bt else "")
+    atomic_write_bytes(files[0], md.encode())
     atomic_write_bytes(files[1], write_csv(t))
     data = {k: v for k, v in t.items() if not k.startswith("_")}
+    if bt:
+        data["budgets"] = bt
     atomic_write_bytes(files[2], (json.dumps(_clean(data), indent=2) + "\n").encode())
     atomic_write_bytes(files[3], plot_success(t))
     learned = {n: v for n, v in t["_results"].items() if v[0]["sweep"].get("learned", True)}
@@ -446,10 +676,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("sweep_dir", help="the --out folder of the table sweep")
     p.add_argument("--out", required=True, metavar="FILE.md",
                    help="the markdown table; the CSV, JSON and PNGs go beside it")
+    p.add_argument("--budget", action="append", default=[], metavar="LABEL=DIR",
+                   help="a sweep folder of the same sweep at another budget (repeatable; "
+                        "usually SWEEP_DIR among them): the markdown ends with the rows and "
+                        "the paper's orderings at each budget, the JSON has them as 'budgets'")
     args = p.parse_args(argv)
     if not Path(args.sweep_dir).is_dir():
         raise PasError(f"{args.sweep_dir}: not a folder")
-    files = write_table(args.sweep_dir, args.out)
+    budgets = parse_budgets(args.budget)
+    files = write_table(args.sweep_dir, args.out, budgets)
     print(Path(args.out).read_text())
     print("pas.paper_table: wrote " + ", ".join(map(str, files)), file=sys.stderr)
     return 0
