@@ -1,6 +1,10 @@
-# The robust preset: the crowd of every episode drawn from a range (2 to 15 humans), humans who
-# see the robot in half the episodes, and the detector's faults drawn per episode up to the third
-# level of docs/results/faults/ (miss 20 %, noise 0.1 m, 0.5 phantoms per scan, 1 step late).
+# The robust preset: the crowd of every episode drawn from a range (2 to 15 humans) and the
+# detector's faults drawn per episode up to the third level of docs/results/faults/ (miss 20 %,
+# noise 0.1 m, 0.5 phantoms per scan, 1 step late). The humans never see the robot in training,
+# as in the paper: a first version with humans who saw it in half of the episodes
+# (env.scenario.robot_visible 0.5) learnt to count on them and collided far more often with
+# humans who do not (docs/results/pas_vae_robust/README.md). Humans who see the robot are a test
+# setting (python -m pas.generalize --visible 0,1).
 # An overlay: put it after the method's preset (the paper's PaS-VAE on the fast loop here), and
 # pre-train its GT-VAE on the same crowd first:
 #   python -m pas.pretrain --config configs/gt_vae_fast_converged.yaml --config configs/gt_vae_robust.yaml \
@@ -10,7 +14,6 @@
 env:
   scenario:
     num_humans: [2, 15]
-    robot_visible: 0.5
   detector:
     miss_prob: [0.0, 0.2]
     position_noise: [0.0, 0.1]
