@@ -233,8 +233,9 @@ def plot_curves(csv_path: Path, png_path: Path) -> None:
         if any(ys):
             ax[1, 1].plot(xs, ys, label=name)
     ax[1, 1].set_title("auxiliary losses")
-    ax[1, 1].set_yscale("log")
-    ax[1, 1].legend()
+    if ax[1, 1].lines:  # the FE methods have none
+        ax[1, 1].set_yscale("log")
+        ax[1, 1].legend()
     for axis in ax.flat:
         axis.set_xlabel("env steps")
         axis.grid(alpha=0.3)
