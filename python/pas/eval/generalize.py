@@ -45,6 +45,7 @@ import math
 import platform
 import shlex
 import sys
+import textwrap
 import time
 from pathlib import Path
 from typing import Sequence
@@ -352,13 +353,14 @@ def plot_rates(result: dict) -> bytes:
             if col == 0:
                 ax.set_ylabel(f"{key} rate [%]")
             if row == 0:
-                ax.set_title(st["label"], fontsize=10)
+                ax.set_title("\n".join(textwrap.wrap(st["label"].replace(",", ", "), 40)),
+                             fontsize=10)
             else:
                 ax.set_xlabel("humans in the crowd")
                 ax.set_xticks(humans)
     axes[0, -1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.suptitle(f"{result['episodes']} episodes per point, the same seeds; bars: 95% Wilson "
-                 "intervals", fontsize=10)
+                 "intervals", fontsize=10, y=1.06)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
     plt.close(fig)
