@@ -53,25 +53,35 @@ def test_unicycle_samples_cover_the_limits_without_piling_up_at_them():
     assert np.mean(np.abs(raw) > s.unicycle_max_dv) > 0.9
 
 
-def test_unicycle_logprob_is_the_density_of_the_applied_action():
+@pytest.mark.parametrize("dist", ["squashed", "command"])
+def test_unicycle_logprob_is_the_density_of_the_applied_action(dist):
+    """squashed: of the step a = lim tanh(u); command: of the command c = lim tanh(u)."""
     torch.manual_seed(1)
-    cfg = _cfg(*UNICYCLE)
+    cfg = load_config([], [*TINY, f"model.action_dist={dist}", *UNICYCLE])
     s = cfg.env.scenario
     model = build_model(cfg)
     grid, state, hidden, start = _inputs(64, UNICYCLE)
     with torch.no_grad():
         out = model.step(grid, state, hidden, start)
-        mean = model.evaluate(grid[None], state[None], hidden, start[None], out["raw_action"][None],
-                              noise=out["noise"][None])["mean"][0]
-    # torch's own change of variables: a = lim * tanh(u), u ~ N(mean, std)
+        ev = model.evaluate(grid[None], state[None], hidden, start[None], out["raw_action"][None],
+                            noise=out["noise"][None])
+    first = s.unicycle_max_dv if dist == "squashed" else s.robot_max_speed
+    lim = torch.tensor([first, s.unicycle_max_dtheta])
+    x = lim * torch.tanh(out["raw_action"])
+    want = _tanh_density(model, ev["mean"][0], lim, x)
+    assert torch.allclose(out["logprob"], want, atol=1e-3), (out["logprob"] - want).abs().max()
+    assert torch.allclose(ev["logprob"][0], out["logprob"], atol=1e-5)
+    if dist == "squashed":
+        assert torch.allclose(out["action"], x)
+
+
+def _tanh_density(model, mean, lim, x):
+    """torch's own change of variables: log p(x), x = lim * tanh(u), u ~ N(mean, std)."""
     T = torch.distributions
-    lim = torch.tensor([s.unicycle_max_dv, s.unicycle_max_dtheta])
     std = model.log_std.detach().exp().expand_as(mean)
     dist = T.TransformedDistribution(T.Normal(mean, std),
                                      [T.TanhTransform(), T.AffineTransform(0.0, lim)])
-    want = dist.log_prob(out["action"]).sum(-1)
-    assert torch.allclose(out["logprob"], want, atol=1e-3), (out["logprob"] - want).abs().max()
-    assert torch.allclose(out["action"], lim * torch.tanh(out["raw_action"]))
+    return dist.log_prob(x).sum(-1)
 
 
 def _inputs(n, kin_sets=(), seed=0):
@@ -165,3 +175,85 @@ def test_squashed_policy_exports_with_parity_and_acts_inside_the_limits(tmp_path
         grid = torch.from_numpy(np.ascontiguousarray(r[agent.input_key]))
         a, h = scripted(grid, torch.from_numpy(r["state"]), h)
         assert (a.abs() < lim).all()
+
+
+# ---- model.action_dist: command (the velocity command, the step clipped to the base's limit) --
+
+def _command(*sets):
+    return load_config([], [*TINY, "model.action_dist=command", *sets])
+
+
+def test_unicycle_command_covers_the_speed_range_and_the_step_follows_it():
+    torch.manual_seed(5)
+    cfg = _command(*UNICYCLE)
+    s = cfg.env.scenario
+    model = build_model(cfg)
+    grid, state, hidden, start = _inputs(4000, UNICYCLE)
+    state[:, 5] = torch.empty(4000).uniform_(-s.robot_max_speed, s.robot_max_speed)
+    with torch.no_grad():
+        out = model.step(grid, state, hidden, start)
+    c = torch.tanh(out["raw_action"]) * torch.tensor([s.robot_max_speed, s.unicycle_max_dtheta])
+    x = (c[:, 0] / s.robot_max_speed).numpy()
+    hist, _ = np.histogram(x, bins=10, range=(-1, 1))
+    assert hist.min() > 0.02 * len(x) and np.mean(np.abs(x) > 0.99) < 0.02, hist
+    a = out["action"]
+    want = torch.clamp(c[:, 0] - state[:, 5], -s.unicycle_max_dv, s.unicycle_max_dv)
+    assert torch.allclose(a[:, 0], want, atol=1e-6)
+    assert torch.allclose(a[:, 1], c[:, 1], atol=1e-6)
+    assert (a[:, 0].abs() <= s.unicycle_max_dv + 1e-6).all()
+    # near the commanded speed the step reaches it exactly: the target is held, not integrated
+    near = (c[:, 0] - state[:, 5]).abs() < s.unicycle_max_dv
+    assert near.sum() > 100
+    assert torch.allclose(state[near, 5] + a[near, 0], c[near, 0], atol=1e-6)
+
+
+def test_holonomic_command_is_clipped_to_the_acceleration_disk():
+    torch.manual_seed(7)
+    cfg = _command()
+    s = cfg.env.scenario
+    out, state = _step_batch(build_model(cfg), 4000)
+    c_scale = LimitSquash(True, 1.0)(out["raw_action"], torch.zeros(4000, 4))  # tanh(r) u / r
+    c = s.robot_max_speed * c_scale
+    max_dv = s.robot_max_accel * s.time_step
+    step = out["action"] - state[:, 2:4]
+    assert (step.norm(dim=-1) <= max_dv + 1e-5).all()
+    reach = (c - state[:, 2:4]).norm(dim=-1) <= max_dv
+    far = ~reach
+    assert reach.sum() > 10 and far.sum() > 10
+    assert torch.allclose(out["action"][reach], c[reach], atol=1e-5)
+    # beyond the disk the step points at the command, at the disk's rim
+    cos = torch.nn.functional.cosine_similarity(step[far], (c - state[:, 2:4])[far], dim=-1)
+    assert (cos > 1 - 1e-4).all()
+    assert torch.allclose(step[far].norm(dim=-1), torch.full((int(far.sum()),), max_dv),
+                          atol=1e-5)
+
+
+@pytest.mark.parametrize("holonomic", [True, False])
+def test_command_log_det_is_the_log_abs_jacobian_of_the_command(holonomic):
+    sq = LimitSquash(holonomic, 0.25 if holonomic else 0.1, 0.0 if holonomic else 0.25,
+                     max_speed=2.0 if holonomic else 0.5)
+    ref = LimitSquash(holonomic, sq.max_speed, sq.max_dtheta)  # the same map onto c
+    zero = torch.zeros(1, 7, dtype=torch.float64)
+    for u in ([0.0, 0.0], [0.3, -1.2], [2.5, 0.1], [-4.0, 3.0]):
+        u = torch.tensor([u], dtype=torch.float64)
+        jac = torch.autograd.functional.jacobian(lambda x: ref(x, zero)[0], u)[:, 0, :]
+        assert sq.log_det(u)[0].item() == pytest.approx(torch.linalg.slogdet(jac)[1].item(),
+                                                        abs=1e-6), u
+
+
+def test_command_policy_exports_with_parity(tmp_path):
+    from pas.deploy import export as E
+
+    torch.manual_seed(8)
+    agent = build_agent(_command(*UNICYCLE, "env.grid.size=50", "env.grid.resolution=0.2",
+                                 "model.channels=[4,4,8,4]"))
+    meta = E.export_policy(agent, tmp_path / "policy.ts", parity_steps=12)
+    assert meta["parity"]["max_abs_diff"] <= E.PARITY_TOL
+    assert meta["config"]["model"]["action_dist"] == "command"
+
+
+def test_an_unknown_action_dist_is_refused():
+    from pas.util import PasError
+
+    with pytest.raises((PasError, ValueError), match="action_dist"):
+        load_config([], ["model.action_dist=velocity"])

@@ -205,8 +205,12 @@ class ModelConfig:
                           "the env's action, which the env clips to the robot's limits) or "
                           "squashed (N on u, applied inside the limits as tanh of u times each "
                           "limit, holonomic as the velocity change inside the acceleration disk, "
-                          "with the exact log-probability of the applied action)",
-                          choices=("gaussian", "squashed"))
+                          "with the exact log-probability of the applied action) or command "
+                          "(squashed onto the velocity command, as cmd_vel: the unicycle's "
+                          "target speed within +-robot_max_speed and its turn, the holonomic "
+                          "velocity within the speed disk; the step is then clipped to the "
+                          "acceleration limit, models/actions.py)",
+                          choices=("gaussian", "squashed", "command"))
     state_frame: str = _f("world", "the robot state the policy reads: world (as the env gives it: "
                           "goal offset and velocity in the world frame, the raw heading) or robot "
                           "(unicycle: both rotated into the robot's frame, the heading as cos "
