@@ -76,6 +76,29 @@ def test_command_on_a_few_test_seeds(tmp_path):
     assert summary["collisions"] == summary["outcomes"]["policy"].get("collision", 0)
     renders = list((out / "render").glob("seed*.png")) if (out / "render").exists() else []
     assert len(renders) <= 1
+    obj = summary["objective"]
+    assert 0 < obj["gamma"] < 1 and obj["policy"]["discounted"]["n"] == 6
+    assert obj["baseline"]["return"]["n"] == 6
+    assert "the training objective" in (out / "summary.md").read_text()
+
+
+def test_the_objective_discounts_each_step_and_splits_by_outcome():
+    from pas.eval.collisions import Objective, discounted_return
+
+    assert discounted_return([1.0, 1.0, 10.0], 0.5) == pytest.approx(1 + 0.5 + 2.5)
+    assert discounted_return([], 0.9) == 0.0
+    obj = Objective(0.5)
+    for outcome, rewards in (("success", [1.0, 10.0]), ("collision", [1.0, -5.0]),
+                             ("success", [0.0, 0.0, 10.0])):
+        rec = EpisodeRecord(seed=0, method="gt-orca", time_step=0.25, robot_radius=0.3,
+                            fov_radius=3.0, grid_extent=5.0, goal=np.zeros(2), outcome=outcome)
+        rec.rewards = rewards
+        obj.add("policy", rec)
+    s = obj.summary()["policy"]
+    assert s["discounted"]["mean"] == pytest.approx((6.0 - 1.5 + 2.5) / 3, abs=1e-3)
+    assert s["return"]["mean"] == pytest.approx((11.0 - 4.0 + 10.0) / 3, abs=1e-3)
+    assert s["by_outcome"]["success"] == {"mean": 4.25, "se": 1.75, "n": 2}
+    assert s["by_outcome"]["collision"]["n"] == 1
 
 
 def test_limit_share_counts_actions_at_the_unicycle_limits():

@@ -22,7 +22,11 @@ method, and classifies each of the policy's collisions by the frame before the c
 - ``baseline``: how the baseline's episode of the same seed ended.
 
 It also counts how often the policy's own actions reach the robot's limits (where the env clips
-them), over all steps and in the last second before the collisions.
+them), over all steps and in the last second before the collisions, and scores both robots'
+episodes by the objective the policy was trained on: the mean discounted return
+sum_t gamma^t r_t from the start (gamma = the policy's ``ppo.gamma``) and the undiscounted return.
+Where the baseline succeeds far more often but its discounted return is not higher, the training
+objective does not prefer the safer robot, and more training will not find it.
 
 Writes OUT/collisions.csv (one row per collision), OUT/summary.json and OUT/summary.md (counts and
 shares per category), and the trajectories of up to ``--render`` episodes where the baseline
@@ -109,6 +113,42 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def discounted_return(rewards, gamma: float) -> float:
+    """sum_t gamma^t r_t over one episode's rewards."""
+    r = np.asarray(rewards, np.float64)
+    return float(np.sum(r * gamma ** np.arange(len(r))))
+
+
+class Objective:
+    """The training objective's score of two robots' episodes on the same seeds: the mean and
+    standard error of the discounted return (gamma) and of the return, overall and per outcome."""
+
+    def __init__(self, gamma: float):
+        self.gamma = float(gamma)
+        self.rows = {"policy": [], "baseline": []}
+
+    def add(self, who: str, rec) -> None:
+        self.rows[who].append((rec.outcome, discounted_return(rec.rewards, self.gamma),
+                               float(np.sum(rec.rewards))))
+
+    def summary(self) -> dict:
+        def stats(x):
+            x = np.asarray(x, np.float64)
+            se = float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else 0.0
+            return {"mean": round(float(x.mean()), 3), "se": round(se, 3), "n": int(len(x))}
+
+        out = {"gamma": self.gamma}
+        for who, rows in self.rows.items():
+            if not rows:
+                continue
+            entry = {"discounted": stats([d for _, d, _ in rows]),
+                     "return": stats([r for _, _, r in rows]), "by_outcome": {}}
+            for o in sorted({o for o, _, _ in rows}):
+                entry["by_outcome"][o] = stats([d for oo, d, _ in rows if oo == o])
+            out[who] = entry
+        return out
+
+
 class LimitShare:
     """How often the policy's actions reach the robot's limits (unicycle: |dv| >= max_dv,
     |dtheta| >= max_dtheta, each axis; holonomic: a velocity change of at least max_dv), over
@@ -145,7 +185,7 @@ class LimitShare:
 
 
 def summarize(rows: list[dict], episodes: int, policy_outcomes: dict, baseline_outcomes: dict,
-              limits: dict | None = None) -> dict:
+              limits: dict | None = None, objective: dict | None = None) -> dict:
     """Counts per category, and the outcomes of both policies on the seeds played."""
     counts = {c: dict(collections.Counter(r[c] for r in rows).most_common()) for c in CATEGORIES}
     both = collections.Counter((policy_outcomes[s], baseline_outcomes[s]) for s in policy_outcomes)
@@ -153,7 +193,8 @@ def summarize(rows: list[dict], episodes: int, policy_outcomes: dict, baseline_o
             "actions_at_limits": limits or {},
             "outcomes": {"policy": dict(collections.Counter(policy_outcomes.values())),
                          "baseline": dict(collections.Counter(baseline_outcomes.values()))},
-            "policy_vs_baseline": {f"{a} / {b}": n for (a, b), n in sorted(both.items())}}
+            "policy_vs_baseline": {f"{a} / {b}": n for (a, b), n in sorted(both.items())},
+            "objective": objective or {}}
 
 
 def summary_markdown(summary: dict, policy: str, baseline: str) -> str:
@@ -172,7 +213,29 @@ def summary_markdown(summary: dict, policy: str, baseline: str) -> str:
                   "|---|" + "---:|" * len(axes)]
         lines += [f"| {k} | " + " | ".join(f"{100 * v[a]:.0f}%" for a in axes) + " |"
                   for k, v in summary["actions_at_limits"].items()]
+    lines += _objective_markdown(summary.get("objective") or {}, policy, baseline)
     return "\n".join(lines) + "\n"
+
+
+def _objective_markdown(obj: dict, policy: str, baseline: str) -> list[str]:
+    if "policy" not in obj:
+        return []
+    outcomes = sorted(set(obj["policy"]["by_outcome"]) | set(obj.get("baseline", {}).get(
+        "by_outcome", {})))
+    lines = ["", f"| the training objective (gamma {obj['gamma']}) | discounted return | return | "
+             + " | ".join(f"discounted, {o}" for o in outcomes) + " |",
+             "|---|---:|---:|" + "---:|" * len(outcomes)]
+    for who, name in (("policy", policy), ("baseline", baseline)):
+        e = obj.get(who)
+        if not e:
+            continue
+        cells = [f"{e['discounted']['mean']:.2f} ± {e['discounted']['se']:.2f}",
+                 f"{e['return']['mean']:.2f} ± {e['return']['se']:.2f}"]
+        for o in outcomes:
+            b = e["by_outcome"].get(o)
+            cells.append(f"{b['mean']:.2f} (n {b['n']})" if b else "")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -210,18 +273,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     seeds = range(args.seed_base, args.seed_base + args.episodes)
     rows, kept, pol, bas = [], {}, {}, {}
     limits = LimitShare(cfg)
+    objective = Objective(cfg.ppo.gamma)
     for seed in tqdm(seeds, desc="pas.collisions", unit="ep", file=sys.stderr):
         rec = record_episode(cfg, make_policy(cfg.method, cfg, agent), seed)
         b = record_episode(base_cfg, make_policy(args.baseline, base_cfg), seed)
         pol[seed], bas[seed] = rec.outcome, b.outcome
         limits.add(rec)
+        objective.add("policy", rec)
+        objective.add("baseline", b)
         if rec.outcome != "collision":
             continue
         rows.append({"seed": seed, "steps": rec.steps, "baseline": b.outcome,
                      **classify(rec, unicycle, s.unicycle_max_dtheta)})
         if b.outcome == "success" and len(kept) < args.render:
             kept[seed] = (rec, b)
-    summary = summarize(rows, args.episodes, pol, bas, limits.summary())
+    summary = summarize(rows, args.episodes, pol, bas, limits.summary(), objective.summary())
     summary.update(policy=str(args.checkpoint), baseline=args.baseline,
                    seeds=[args.seed_base, args.seed_base + args.episodes - 1],
                    command="python -m pas.collisions " + " ".join(sys.argv[1:] if argv is None

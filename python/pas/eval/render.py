@@ -79,6 +79,7 @@ class EpisodeRecord:
     decoded: list = field(default_factory=list)    # (G, G) float estimates (VAE checkpoints)
     actions: list = field(default_factory=list)    # (2,) the policy's action at t = 0 .. T-1,
                                                    # before the env's limits
+    rewards: list = field(default_factory=list)    # the reward of each step t = 0 .. T-1
     outcome: str = ""
 
     @property
@@ -140,7 +141,8 @@ def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
             add(state, obs, policy.decode(obs))
             actions = policy.act(env, obs, start)
             rec.actions.append(np.array(actions[0], np.float64))
-            obs, _, term, trunc, info = env.step(actions)
+            obs, reward, term, trunc, info = env.step(actions)
+            rec.rewards.append(float(reward[0]))
             start[:] = False
             if term[0] or trunc[0]:
                 break
