@@ -292,7 +292,8 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
 # defaults, so a config that does not use them keeps its hash (a sweep still resumes its runs).
 HASH_OMITS_AT_DEFAULT = ("env.detector", "ppo.rl_trains_encoder", "model.rl_features",
                          "model.action_dist", "env.scenario.robot_visible", "pretrain.init",
-                         "model.state_frame")
+                         "model.state_frame", "ppo.imitation", "ppo.imitation_coef",
+                         "ppo.imitation_frac")
 
 
 def config_hash(cfg: Config) -> str:

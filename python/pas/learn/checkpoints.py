@@ -28,7 +28,8 @@ PROGRESS_FIELDS = ["update", "global_step", "wall_time", "fps", "success_rate", 
                    "timeout_rate", "episode_return", "episode_length", "train_reward",
                    "policy_loss", "value_loss", "entropy", "pas_loss", "kl", "est_loss",
                    "approx_kl", "clipfrac", "grad_steps", "log_std", "lr", "nonfinite_skips",
-                   "val_success_rate", "val_collision_rate", "val_timeout_rate", "val_return"]
+                   "val_success_rate", "val_collision_rate", "val_timeout_rate", "val_return",
+                   "imitation_loss"]
 # The columns that depend on the machine's speed, not on the run's numbers.
 TIMING_FIELDS = ("wall_time", "fps")
 

@@ -22,7 +22,7 @@ import contextlib
 import numpy as np
 import torch
 
-from pas.config import Config
+from pas.config import Config, config_to_dict
 from pas.learn.ppo.storage import RolloutStorage, grid_to_float, to_device
 from pas.learn.models import input_channels
 from pas.sim.envs import CrowdVectorEnv
@@ -44,6 +44,11 @@ class RolloutCollector:
         self.gaussian = cfg.model.encoder == "vae"
         self.seed_base = cfg.train.train_seed_base
         self.timer = timer
+        # ppo.imitation: the teacher robot whose action in each state is stored beside the
+        # policy's (pas.sim.orca_policy's gt-orca / obs-orca)
+        self.teacher = None
+        if cfg.ppo.imitation:
+            self.teacher = (cfg.ppo.imitation == "gt-orca", config_to_dict(cfg.robot_orca))
         # the frozen GT-VAE's PaS target of every G_t computed as it is stored (the actor thread
         # of async collection) instead of in compute_advantages
         self.targets_while_acting = False
@@ -111,7 +116,17 @@ class RolloutCollector:
         storage.latents[step].copy_(acted["x"])
         if self.gaussian:
             storage.noise[step].copy_(acted["noise"])
+        if storage.teacher is not None:
+            storage.teacher[step].copy_(self._teacher_u(model, state))
         return acted["action"].cpu().numpy()
+
+    def _teacher_u(self, model, state: torch.Tensor) -> torch.Tensor:
+        """The teacher's action in the envs' current states, as the distribution's sample."""
+        if self.teacher is None:
+            raise ValueError("the storage keeps a teacher's actions but ppo.imitation is ''")
+        a = to_device(self.envs.orca_actions(*self.teacher), self.device, torch.float32)
+        squash = model.action_squash
+        return a if squash is None else squash.preimage(a, state)
 
     def _record(self, model, storage: RolloutStorage, step: int, obs, reward, term, trunc, info,
                 actions: np.ndarray) -> None:

@@ -161,7 +161,7 @@ def new_storage(cfg: Config, model, device: torch.device) -> RolloutStorage:
     vae = model.gt_vae is not None
     return RolloutStorage(cfg.ppo.num_steps, cfg.ppo.num_envs, (model.in_channels, size, size),
                           model.state_dim, model.rnn_hidden, latent_dim=model.latent_dim,
-                          reads_dim=model.reads_dim,
+                          reads_dim=model.reads_dim, teacher=bool(cfg.ppo.imitation),
                           gaussian=vae, gt_shape=(1, size, size) if vae else None,
                           grid_dtype=torch.uint8 if cfg.env.grid_dtype == "uint8"
                           else torch.float16, device=device)
@@ -175,6 +175,20 @@ def set_learning_rate(optimizer, ppo, update: int, num_updates: int) -> float:
         for group in optimizer.param_groups:
             group["lr"] = lr
     return optimizer.param_groups[0]["lr"]
+
+
+def imitation_weight(ppo, update: int, num_updates: int) -> float:
+    """The weight of the imitation loss in this update (``ppo.imitation``): imitation_coef,
+    decaying linearly to 0 at imitation_frac of the updates; 0 without a teacher."""
+    if not ppo.imitation:
+        return 0.0
+    return float(ppo.imitation_coef) * max(0.0, 1.0 - update / (ppo.imitation_frac * num_updates))
+
+
+def set_schedules(optimizer, updater, ppo, update: int, num_updates: int) -> float:
+    """This update's learning rate (returned) and imitation weight."""
+    updater.imitation_coef = imitation_weight(ppo, update, num_updates)
+    return set_learning_rate(optimizer, ppo, update, num_updates)
 
 
 class Timer:
@@ -323,7 +337,7 @@ def train(cfg: Config, out: Path, resume: bool = False, on_update=None,
                mininterval=0.1 if sys.stderr.isatty() else 10.0)
     t_start, steps_at_start, fps, row = time.perf_counter(), global_step, 0.0, {}
     while update < num_updates:
-        lr = set_learning_rate(optimizer, ppo, update, num_updates)
+        lr = set_schedules(optimizer, updater, ppo, update, num_updates)
         if background is None:
             rollout = collector.collect(model, storage)
         else:  # rollout `update`, acted with the weights before the last update

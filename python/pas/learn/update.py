@@ -4,7 +4,8 @@
 and (VAE methods) the PaS targets of the frozen GT-VAE. ``PPOUpdate.run`` then makes
 ``update_epochs`` passes over minibatches of whole-env sequences (the GRU re-run from each env's
 stored step-0 state, reset at episode starts) with the clipped policy and value losses, the PaS
-matching loss, the KL term and the optional estimation loss; a step whose loss or gradient is not
+matching loss, the KL term, the optional estimation loss and the optional imitation loss of a
+teacher's actions (``ppo.imitation``); a step whose loss or gradient is not
 finite is skipped (``NonFiniteGuard``); afterwards the encoder's BatchNorm statistics are
 refreshed from the rollout under the new weights. The update reads the storage and the model
 only: a collector may fill another storage meanwhile.
@@ -18,8 +19,8 @@ import contextlib
 import torch
 
 from pas.config import PPOConfig
-from pas.learn.ppo import (compute_gae, estimation_loss, kl_loss, normalize_advantages,
-                           pas_matching_loss, policy_loss, value_loss)
+from pas.learn.ppo import (compute_gae, estimation_loss, imitation_loss, kl_loss,
+                           normalize_advantages, pas_matching_loss, policy_loss, value_loss)
 from pas.learn.ppo.storage import RolloutStorage, grid_to_float
 from pas.util import PasError
 
@@ -105,6 +106,9 @@ class PPOUpdate:
         self.ppo, self.generator, self.guard = ppo, generator, guard
         self.timer = timer
         self.vae = model.gt_vae is not None
+        # ppo.imitation: this update's weight of the teacher's negative log-likelihood (the
+        # training loop sets it per update)
+        self.imitation_coef = 0.0
 
     def run(self, storage: RolloutStorage) -> dict:
         """Every epoch and minibatch, then the BatchNorm refresh. Returns the mean of each
@@ -145,6 +149,11 @@ class PPOUpdate:
         loss = pg_loss + ppo.vf_coef * v_loss - ppo.ent_coef * entropy
         logged = {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
                   "approx_kl": pstats["approx_kl"], "clipfrac": pstats["clipfrac"]}
+        if batch.get("teacher") is not None and self.imitation_coef > 0:
+            imitation = imitation_loss(model.distribution(ev["mean"].reshape(-1, 2)),
+                                       batch["teacher"].reshape(-1, 2))
+            loss = loss + self.imitation_coef * imitation
+            logged["imitation_loss"] = imitation
         if self.vae and ev["z"] is not None:
             pas = pas_matching_loss(ev["z"], batch["gt_latent"].reshape(steps * envs, -1))
             kl = kl_loss(ev["mu"], ev["logvar"])

@@ -47,6 +47,7 @@ from torch import nn
 __all__ = ["LimitSquash", "squash_for"]
 
 _EPS = 1e-6
+_INSIDE = 1e-3  # a teacher's action at a limit is taken this far inside it (preimage)
 
 
 class LimitSquash(nn.Module):
@@ -88,6 +89,21 @@ class LimitSquash(nn.Module):
             return c
         dv = torch.clamp(c[:, 0:1] - state[:, 5:6], -self.max_dv, self.max_dv)
         return torch.cat([dv, c[:, 1:2]], dim=1)
+
+    def preimage(self, a: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """The u (N, 2) whose action is a teacher's action a (N, 2) in the env's units (what
+        an unsquashed policy outputs: unicycle (dv, dtheta), holonomic the desired velocity),
+        after the env's limits; within 1e-3 of a limit the limit is moved in by 1e-3 so that u
+        stays finite. ``command``: the unicycle's target speed is v + dv."""
+        bound = 1.0 - _INSIDE
+        if self.holonomic:
+            v = state[:, 2:4]
+            d = a if self.command else a - v
+            n = torch.linalg.vector_norm(d, dim=-1, keepdim=True)
+            r = torch.atanh(torch.clamp(n / self.scale, max=bound))
+            return torch.where(n > _EPS, d * r / n.clamp_min(_EPS), torch.zeros_like(d))
+        c = torch.cat([a[:, 0:1] + state[:, 5:6], a[:, 1:2]], 1) if self.command else a
+        return torch.atanh(torch.clamp(c / self.limits.to(a.dtype), -bound, bound))
 
     def log_det(self, u: torch.Tensor) -> torch.Tensor:
         """log |det dg/du| (N,) at u (N, 2), g the map to the action (``command``: to c)."""

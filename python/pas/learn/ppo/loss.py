@@ -7,7 +7,7 @@ import torch
 from pas.learn.models.vae import gaussian_kl
 
 __all__ = ["normalize_advantages", "policy_loss", "value_loss", "pas_matching_loss", "kl_loss",
-           "estimation_loss", "annealed_lr"]
+           "estimation_loss", "imitation_loss", "annealed_lr"]
 
 
 def normalize_advantages(adv: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
@@ -64,6 +64,14 @@ def estimation_loss(decoded: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     PaS encoder (upstream computed it under no_grad, so it had none).
     """
     return (decoded - gt).pow(2).sum() / gt.shape[0]
+
+
+def imitation_loss(dist: torch.distributions.Normal, teacher_u: torch.Tensor) -> torch.Tensor:
+    """Mean over the batch of -log p(u*) under the policy's Gaussian on u (N, 2), u* the sample
+    that gives the teacher's action (``LimitSquash.preimage``; with a squash the Jacobian term
+    does not depend on the weights, so this is the teacher action's negative log-likelihood up to
+    a constant)."""
+    return -dist.log_prob(teacher_u).sum(-1).mean()
 
 
 def annealed_lr(lr: float, update: int, num_updates: int, knee_frac: float = 1.0,
