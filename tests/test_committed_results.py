@@ -86,8 +86,9 @@ def test_shipped_policy_exports_with_parity_on_real_observations(tmp_path):
 EXPORT_VARIES = ("created_utc", "source_checkpoint")
 
 
-def test_committed_turtlebot_policy_is_what_its_checkpoint_exports(tmp_path):
-    """docs/results/pas_vae_turtlebot/policy.ts against a fresh export of the same folder: the
+@pytest.mark.parametrize("name", ["pas_vae_turtlebot", "pas_vae_robust"])
+def test_committed_policy_ts_is_what_its_checkpoint_exports(tmp_path, name):
+    """docs/results/<name>/policy.ts against a fresh export of the same folder: the
     same weights and buffers and the same metadata, apart from EXPORT_VARIES; the configuration
     as resolved (a field added to the schema since, at its default, changes nothing). The file's
     sha256 differs between exports (the creation time is in the metadata, and TorchScript stores
@@ -96,7 +97,7 @@ def test_committed_turtlebot_policy_is_what_its_checkpoint_exports(tmp_path):
     from pas.config import config_from_dict, config_to_dict
     from pas.deploy import export as E
 
-    shipped = RESULTS / "pas_vae_turtlebot"
+    shipped = RESULTS / name
     out = tmp_path / "policy.ts"
     r = _run("pas.export", "--checkpoint", str(shipped), "--out", str(out), "--parity-steps",
              "8", cwd=tmp_path)
@@ -109,7 +110,7 @@ def test_committed_turtlebot_policy_is_what_its_checkpoint_exports(tmp_path):
         config_to_dict(config_from_dict(fresh["config"]))
     assert {k: meta.get(k) for k in keep} == {k: fresh.get(k) for k in keep}, (
         "the committed policy.ts was exported by other code: export it again with the command in "
-        "docs/results/pas_vae_turtlebot/README.md")
+        f"docs/results/{name}/README.md")
     a, b = torch.jit.load(str(shipped / "policy.ts")), torch.jit.load(str(out))
     sa, sb = a.state_dict(), b.state_dict()
     assert sa.keys() == sb.keys()

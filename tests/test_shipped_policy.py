@@ -1,6 +1,6 @@
-"""The shipped policies (docs/results/pas_vae, pas_vae_quick, pas_vae_turtlebot) load from a
-clean clone and replay their recorded test episodes: on the first 100 test seeds, the same outcome
-and length per seed as the committed episodes.csv (a regression test of committed results).
+"""The shipped policies (docs/results/pas_vae, pas_vae_quick, pas_vae_turtlebot, pas_vae_robust)
+load from a clean clone and replay their recorded test episodes: on the first 100 test seeds, the
+same outcome and length per seed as the committed episodes.csv (a regression test of committed results).
 
 100 seeds, not a dozen: the quick policy's first evaluation, made on another machine, differed
 from a fresh run here in 10 of its 500 episodes, the first of them at seed 1042, which a replay of
@@ -23,7 +23,7 @@ pytest.importorskip("torch")
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
-SHIPPED = ("pas_vae", "pas_vae_quick", "pas_vae_turtlebot")
+SHIPPED = ("pas_vae", "pas_vae_quick", "pas_vae_turtlebot", "pas_vae_robust")
 REPLAYED = 100  # test seeds 1000..1099
 
 
