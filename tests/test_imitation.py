@@ -1,6 +1,7 @@
 """ppo.imitation: a teacher robot's actions as an extra loss of PPO (ours). The preimage of a
-teacher's action under each action treatment, the decaying weight, the teacher labels the
-collector stores, and a short run in which the loss pulls the policy to the teacher."""
+teacher's action under each action treatment, the loss as a distance between executed actions,
+the decaying weight, the teacher labels the collector stores, and a short run in which the loss
+pulls the policy to the teacher."""
 
 from __future__ import annotations
 
@@ -61,6 +62,24 @@ def test_a_teacher_beyond_the_limits_gets_a_finite_sample_at_the_limit():
     u = hol.preimage(torch.tensor([[5.0, 0.0], [0.0, 0.0]]), torch.zeros(2, 4))
     assert torch.isfinite(u).all() and u[1].abs().max() == 0
     assert torch.allclose(hol(u, torch.zeros(2, 4))[0], torch.tensor([0.25, 0.0]), atol=1e-3)
+
+
+def test_the_loss_is_the_distance_between_the_executed_actions():
+    from pas.learn.ppo import imitation_loss
+
+    sq = LimitSquash(False, 0.1, 0.25)
+    state = torch.zeros(3, 7)
+    teacher = sq.preimage(torch.tensor([[0.3, 0.25], [-0.05, 0.0], [0.0, -0.125]]), state)
+    mean = torch.tensor([[8.0, 8.0], [0.0, 0.0], [0.0, 0.0]])   # at both limits / at zero
+    # fractions of each range: (1, 1) against (1, 1); (0, 0) against (-0.5, 0); (0, 0) against
+    # (0, -0.5); the teacher's 0.3 m/s is clipped to the limit
+    want = (0.0 + 0.25 + 0.25) / 3
+    assert imitation_loss(mean, teacher, sq).item() == pytest.approx(want, abs=2e-3)
+    hol = LimitSquash(True, 0.25)
+    u = torch.tensor([[0.0, 0.0]])
+    t = hol.preimage(torch.tensor([[5.0, 0.0]]), torch.zeros(1, 4))   # far beyond the disk
+    assert imitation_loss(u, t, hol).item() == pytest.approx(1.0, abs=2e-3)
+    assert imitation_loss(torch.ones(2, 2), torch.zeros(2, 2)).item() == 2.0   # no squash
 
 
 def test_the_weight_decays_to_zero_and_is_zero_without_a_teacher():
@@ -126,7 +145,7 @@ def test_the_loss_pulls_the_policy_to_the_teacher():
     col.collect(model, storage)
     compute_advantages(model, storage, cfg.ppo)
     losses = [up.run(storage)["imitation_loss"] for _ in range(10)]  # the same states
-    assert losses[-1] < 0.7 * losses[0], losses
+    assert losses[-1] < 0.5 * losses[0], losses
     # without the weight the loss is neither computed nor logged
     up.imitation_coef = 0.0
     col.collect(model, storage)

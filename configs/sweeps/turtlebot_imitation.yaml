@@ -1,9 +1,9 @@
 # The Turtlebot policy learning from obs-orca as well as from its reward
 # (docs/results/turtlebot_imitation/): the best design of docs/results/turtlebot_frames/ (tb-body)
 # with one change, ppo.imitation: obs-orca. In every state its own rollouts visit, the policy is
-# also trained to take the action obs-orca would take there (the negative log-likelihood of that
-# action under its distribution), with a weight that decays from 1 to 0 over the first half of the
-# updates; the second half is PPO alone. Why: pas.collisions scores obs-orca's episodes far above
+# also trained to take the action obs-orca would take there (the squared distance between its
+# mean action and obs-orca's, as fractions of the limits), with a weight that decays from 1 to 0
+# over the first half of the updates; the second half is PPO alone. Why: pas.collisions scores obs-orca's episodes far above
 # the policy's under the policy's own discounted objective (16.6 against 12.0 for tb-body seed 0),
 # so the objective prefers the safer robot and PPO does not find it from its own exploration.
 # The same preset, budget and test seeds as turtlebot_frames, whose tb-body row is the baseline.

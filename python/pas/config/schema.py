@@ -270,9 +270,9 @@ class PPOConfig:
     anneal_knee_lr: float = _f(0.0, "learning rate at the knee of anneal_knee_frac", lo=0)
     imitation: str = _f("", "a teacher whose actions the policy is also trained to take, in "
                         "the states its own rollouts visit (ours): obs-orca or gt-orca; '' = "
-                        "none (paper). The loss is the negative log-likelihood of the teacher's "
-                        "action under the policy's distribution", choices=("", "obs-orca",
-                                                                            "gt-orca"))
+                        "none (paper). The loss is the squared distance between the action of "
+                        "the policy's mean and the teacher's, as fractions of each range",
+                        choices=("", "obs-orca", "gt-orca"))
     imitation_coef: float = _f(1.0, "with imitation: the weight of its loss at the start; it "
                                "decays linearly to 0 at imitation_frac of the updates", lo=0)
     imitation_frac: float = _f(0.5, "with imitation: the fraction of the updates after which "

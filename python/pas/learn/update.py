@@ -150,8 +150,8 @@ class PPOUpdate:
         logged = {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": entropy,
                   "approx_kl": pstats["approx_kl"], "clipfrac": pstats["clipfrac"]}
         if batch.get("teacher") is not None and self.imitation_coef > 0:
-            imitation = imitation_loss(model.distribution(ev["mean"].reshape(-1, 2)),
-                                       batch["teacher"].reshape(-1, 2))
+            imitation = imitation_loss(ev["mean"].reshape(-1, 2), batch["teacher"].reshape(-1, 2),
+                                       model.action_squash)
             loss = loss + self.imitation_coef * imitation
             logged["imitation_loss"] = imitation
         if self.vae and ev["z"] is not None:

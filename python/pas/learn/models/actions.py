@@ -105,6 +105,14 @@ class LimitSquash(nn.Module):
         c = torch.cat([a[:, 0:1] + state[:, 5:6], a[:, 1:2]], 1) if self.command else a
         return torch.atanh(torch.clamp(c / self.limits.to(a.dtype), -bound, bound))
 
+    def unit(self, u: torch.Tensor) -> torch.Tensor:
+        """u (N, 2) -> the action it gives as a fraction of each range, before the state's
+        offset: unicycle tanh(u) per axis, holonomic tanh(|u|) u / |u| (inside the unit disk)."""
+        if not self.holonomic:
+            return torch.tanh(u)
+        r = torch.linalg.vector_norm(u, dim=-1, keepdim=True)
+        return torch.where(r > _EPS, torch.tanh(r) / r.clamp_min(_EPS), 1.0 - r * r / 3.0) * u
+
     def log_det(self, u: torch.Tensor) -> torch.Tensor:
         """log |det dg/du| (N,) at u (N, 2), g the map to the action (``command``: to c)."""
         if self.holonomic:

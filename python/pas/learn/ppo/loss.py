@@ -66,12 +66,17 @@ def estimation_loss(decoded: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     return (decoded - gt).pow(2).sum() / gt.shape[0]
 
 
-def imitation_loss(dist: torch.distributions.Normal, teacher_u: torch.Tensor) -> torch.Tensor:
-    """Mean over the batch of -log p(u*) under the policy's Gaussian on u (N, 2), u* the sample
-    that gives the teacher's action (``LimitSquash.preimage``; with a squash the Jacobian term
-    does not depend on the weights, so this is the teacher action's negative log-likelihood up to
-    a constant)."""
-    return -dist.log_prob(teacher_u).sum(-1).mean()
+def imitation_loss(mean: torch.Tensor, teacher_u: torch.Tensor, squash=None) -> torch.Tensor:
+    """Mean over the batch of the squared distance between the action of the policy's mean and
+    the teacher's action, both as fractions of each range (``LimitSquash.unit``; without a squash,
+    in the env's units): mean and teacher_u (N, 2) are samples u of the distribution, teacher_u
+    the one that gives the teacher's action (``LimitSquash.preimage``). A distance between the
+    executed actions, not the teacher's log-likelihood: a teacher at its limits (obs-orca brakes
+    and turns as hard as it can) has a preimage far out in u, and fitting its likelihood inflates
+    the policy's std instead of moving its mean."""
+    if squash is not None:
+        mean, teacher_u = squash.unit(mean), squash.unit(teacher_u)
+    return (mean - teacher_u).pow(2).sum(-1).mean()
 
 
 def annealed_lr(lr: float, update: int, num_updates: int, knee_frac: float = 1.0,
