@@ -54,6 +54,8 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     del d["env"]["scenario"]["robot_visible"]
     del d["pretrain"]["init"]
     del d["model"]["state_frame"]
+    for key in ("imitation", "imitation_coef", "imitation_frac"):
+        del d["ppo"][key]
     before = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     assert config_hash(Config()) == before
     assert config_hash(load_config([], ["env.detector.latency_steps=1"])) != before
