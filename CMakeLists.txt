@@ -31,7 +31,10 @@ add_library(pas_core STATIC
   cpp/src/laser.cc
   cpp/src/grid.cc
   cpp/src/detector.cc
+  cpp/src/walls.cc
+  cpp/src/layout.cc
   cpp/src/crowd.cc
+  cpp/src/crowd_walls.cc
   cpp/src/batch_env.cc
   cpp/src/bench.cc
 )
@@ -39,6 +42,11 @@ target_include_directories(pas_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>)
 target_link_libraries(pas_core PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_options(pas_core PRIVATE ${PAS_CORE_FLAGS})
+# The laser's and the grids' per-beam loops vectorise only when floating-point operations may be
+# executed speculatively; this changes no result (no reassociation, no contraction), and the
+# ORCA solver keeps the default.
+set_source_files_properties(cpp/src/laser.cc cpp/src/grid.cc PROPERTIES
+                            COMPILE_OPTIONS -fno-trapping-math)
 
 # ---- Python module ----------------------------------------------------------------------------
 if(PAS_BUILD_PYTHON)
@@ -111,6 +119,7 @@ if(PAS_BUILD_TESTS AND NOT SKBUILD)
     cpp/tests/detector_test.cc
     cpp/tests/randomize_test.cc
     cpp/tests/reward_test.cc
+    cpp/tests/walls_test.cc
   )
   target_link_libraries(pas_core_tests PRIVATE pas_core GTest::gtest GTest::gtest_main)
   target_compile_options(pas_core_tests PRIVATE ${PAS_CORE_FLAGS})

@@ -54,6 +54,10 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     del d["env"]["scenario"]["robot_visible"]
     del d["pretrain"]["init"]
     del d["model"]["state_frame"]
+    for key in ("layout", "corridor_width", "corridor_length", "corner_arm_width",
+                "corner_arm_length", "wall_thickness", "layout_angle", "layout_mirror",
+                "obstacles"):  # the static obstacles' keys
+        del d["env"]["scenario"][key]
     before = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
     assert config_hash(Config()) == before
     assert config_hash(load_config([], ["env.detector.latency_steps=1"])) != before

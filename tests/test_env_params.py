@@ -110,7 +110,7 @@ def test_make_buffers_allocates_every_listed_buffer_as_the_core_checks_it(grid_d
     cfg = EnvConfig(grid_dtype=grid_dtype, obs_frames=3, gt_frames=2)
     cfg.scenario.kinematics = kinematics
     names = [b[0] for b in _core.BATCH_BUFFERS]
-    assert len(names) == len(set(names)) == 18
+    assert len(names) == len(set(names)) == 19  # wall_collision the newest
     core = _core.BatchEnv(2, cfg.core_params(), 0)
     bufs = make_buffers(2, cfg)
     assert list(bufs) == names

@@ -5,7 +5,8 @@ with the digests recorded before walls were added (a regression test of bit-iden
 
 Four settings: the paper scenario driven by gt-orca, the Turtlebot variant driven by obs-orca,
 the robust preset's per-episode ranges (crowd size, visibility, detector faults) with random
-actions, and the analytic grids in the robot's frame with random actions; each over enough steps that episodes end and auto-reset.
+actions, and the analytic grids in the robot's frame with random actions; each over enough
+steps that episodes end and auto-reset.
 """
 
 from __future__ import annotations

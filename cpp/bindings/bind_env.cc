@@ -46,6 +46,11 @@ class DictReader {
       out = cast<T>(key, value);
     }
   }
+  // d[key] as it is (None when absent), for a field outside the parameter table.
+  py::object raw(const char* key) {
+    seen_.insert(key);
+    return d_.contains(key) ? py::object(d_[key]) : py::object(py::none());
+  }
   py::dict sub(const char* key) {
     seen_.insert(key);
     if (!d_.contains(key)) return py::dict();
@@ -92,6 +97,49 @@ Params section_from(const py::dict& d, const char* prefix) {
   return p;
 }
 
+// scenario.obstacles: a sequence of polygons, each a sequence of (x, y) pairs.
+std::vector<Polygon> polygons_of(const py::handle& obj) {
+  std::vector<Polygon> out;
+  if (obj.is_none()) return out;
+  const auto fail = [](const std::string& where, const char* what) {
+    throw py::type_error("scenario.obstacles" + where + " must be " + what);
+  };
+  if (!py::isinstance<py::sequence>(obj) || py::isinstance<py::str>(obj))
+    fail("", "a list of polygons, each a list of [x, y] vertices");
+  const auto polys = py::reinterpret_borrow<py::sequence>(obj);
+  for (std::size_t k = 0; k < polys.size(); ++k) {
+    const std::string at = "[" + std::to_string(k) + "]";
+    py::object poly = polys[k];
+    if (!py::isinstance<py::sequence>(poly) || py::isinstance<py::str>(poly))
+      fail(at, "a list of [x, y] vertices");
+    const auto verts = py::reinterpret_borrow<py::sequence>(poly);
+    Polygon p;
+    for (std::size_t i = 0; i < verts.size(); ++i) {
+      py::object v = verts[i];
+      const std::string where = at + "[" + std::to_string(i) + "]";
+      if (!py::isinstance<py::sequence>(v) || py::len(v) != 2) fail(where, "a pair [x, y]");
+      const auto xy = py::reinterpret_borrow<py::sequence>(v);
+      try {
+        p.emplace_back(xy[0].cast<double>(), xy[1].cast<double>());
+      } catch (const py::cast_error&) {
+        fail(where, "a pair of numbers [x, y]");
+      }
+    }
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+ScenarioParams scenario_from(const py::dict& d) {
+  ScenarioParams p;
+  DictReader r(d, "scenario.");
+  read_fields(r, p);
+  p.obstacles = polygons_of(r.raw("obstacles"));
+  r.finish();
+  p.validate();
+  return p;
+}
+
 LaserParams laser_from(const py::dict& d) { return section_from<LaserParams>(d, "laser."); }
 GridParams grid_from(const py::dict& d) { return section_from<GridParams>(d, "grid."); }
 RobotOrcaParams robot_orca_from(const py::dict& d) {
@@ -101,7 +149,7 @@ RobotOrcaParams robot_orca_from(const py::dict& d) {
 EnvParams env_from(const py::dict& d) {
   EnvParams p;
   DictReader r(d, "");
-  p.scenario = section_from<ScenarioParams>(r.sub("scenario"), "scenario.");
+  p.scenario = scenario_from(r.sub("scenario"));
   p.laser = laser_from(r.sub("laser"));
   p.grid = grid_from(r.sub("grid"));
   p.detector = section_from<DetectorParams>(r.sub("detector"), "detector.");
@@ -142,6 +190,8 @@ void add_spec(py::dict& out) {
 py::dict env_param_spec() {
   py::dict out, scenario, laser, grid, detector;
   add_spec<ScenarioParams>(scenario);
+  // Outside the table: polygons, none by default.
+  scenario["obstacles"] = py::make_tuple(py::tuple(), py::none(), py::none(), false, py::none());
   add_spec<LaserParams>(laser);
   add_spec<GridParams>(grid);
   add_spec<DetectorParams>(detector);
@@ -540,6 +590,29 @@ void init_env(py::module_& m) {
             d["step"] = e.step_count();
             d["seed"] = e.stats().seed;
             d["robot_visible"] = e.robot_visible();
+            d["layout"] = kLayoutNames[static_cast<int>(e.params().scenario.layout)];
+            py::list walls;
+            for (const Polygon& poly : e.walls().polygons()) {
+              py::array_t<double> w({static_cast<py::ssize_t>(poly.size()), py::ssize_t{2}});
+              auto wv = w.mutable_unchecked<2>();
+              for (py::ssize_t k = 0; k < wv.shape(0); ++k) {
+                wv(k, 0) = poly[k].x();
+                wv(k, 1) = poly[k].y();
+              }
+              walls.append(w);
+            }
+            d["walls"] = walls;
+            const auto& wps = e.waypoints();
+            py::array_t<double> waypoints({static_cast<py::ssize_t>(wps.size()), py::ssize_t{2}});
+            auto pv = waypoints.mutable_unchecked<2>();
+            for (py::ssize_t k = 0; k < pv.shape(0); ++k) {
+              pv(k, 0) = wps[k].x();
+              pv(k, 1) = wps[k].y();
+            }
+            d["waypoints"] = waypoints;
+            const std::vector<std::uint8_t> seen = e.walls_seen();
+            d["walls_seen"] = py::array_t<std::uint8_t>(static_cast<py::ssize_t>(seen.size()),
+                                                        seen.data());
             const DetectorParams& lv = e.detector_levels();
             py::dict levels;
             levels["miss_prob"] = lv.miss_prob;
@@ -549,5 +622,5 @@ void init_env(py::module_& m) {
             d["detector_levels"] = levels;
             return d;
           },
-          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, detections of O_t as (D, 4) x y r human (-1: phantom), whether the humans see the robot, the episode's detector levels, ...).");
+          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, detections of O_t as (D, 4) x y r human (-1: phantom), whether the humans see the robot, the episode's detector levels, the layout, its walls as (K, 2) vertex arrays, the route's waypoints (W, 2), walls_seen (per wall: hit by the laser this step), ...).");
 }

@@ -191,6 +191,7 @@ void BatchEnv::step(const float* actions) {
         buf_.info[i] = kInfoNothing;
         buf_.min_dist[i] = 0.0f;
         if (buf_.swept) buf_.swept[i] = 0;
+        if (buf_.wall_collision) buf_.wall_collision[i] = 0;
         write_obs(i, buf_.obs, buf_.gt, buf_.state);
         continue;
       }
@@ -201,6 +202,7 @@ void BatchEnv::step(const float* actions) {
       buf_.info[i] = r.code;
       buf_.min_dist[i] = r.min_dist;
       if (buf_.swept) buf_.swept[i] = r.swept_collision;
+      if (buf_.wall_collision) buf_.wall_collision[i] = r.wall_collision;
       if (r.terminated || r.truncated) {
         const EpisodeStats& s = env.stats();
         if (buf_.episode_seed) buf_.episode_seed[i] = s.seed;

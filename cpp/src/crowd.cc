@@ -43,6 +43,7 @@ void ScenarioParams::validate() const {
           "in [0, start_half_width * sqrt(2))", min_start_goal_dist);
   require(num_humans_max == -1 || num_humans_max >= num_humans, "scenario.num_humans_max",
           "-1 (fixed) or >= num_humans", num_humans_max);
+  validate_walls();
 }
 
 void RobotOrcaParams::validate() const { validate_fields(*this, "robot_orca."); }
@@ -56,6 +57,11 @@ void EnvParams::validate() const {
   // The analytic builder paints the humans it finds itself; faults need the detections apart.
   if (grid_source == GridSource::kAnalytic && !detector.faultless())
     throw std::invalid_argument("detector faults need grid_source 'scan', got 'analytic'");
+  // The analytic shadows know disks only; walls occlude through the laser.
+  if (grid_source == GridSource::kAnalytic && scenario.has_walls())
+    throw std::invalid_argument("walls (scenario.layout '" +
+                                std::string(kLayoutNames[static_cast<int>(scenario.layout)]) +
+                                "' or scenario.obstacles) need grid_source 'scan', got 'analytic'");
 }
 
 CrowdEnv::CrowdEnv(const EnvParams& params)
@@ -76,6 +82,7 @@ CrowdEnv::CrowdEnv(const EnvParams& params)
   detection_disks_.reserve(s.max_humans());
   ranges_.resize(params_.laser.num_beams);
   hit_ids_.resize(params_.laser.num_beams);
+  segment_ids_.resize(params_.laser.num_beams);
   obs_ring_.resize(static_cast<std::size_t>(params_.obs_frames) * params_.grid.num_cells());
   gt_ring_.resize(static_cast<std::size_t>(params_.gt_frames) * params_.grid.num_cells());
   reset(0);
@@ -96,6 +103,9 @@ void CrowdEnv::resize_crowd(int n) {
   last_seen_pos_.resize(n);
   prev_human_.resize(n);
   observed_vel_.resize(n);
+  human_zone_.assign(n, -1);
+  human_route_.assign(n, 0);
+  human_via_.assign(n, Vec2::Zero());
 }
 
 void CrowdEnv::draw_episode_settings(std::uint64_t seed) {
@@ -126,7 +136,17 @@ bool CrowdEnv::clear_of_others(int self, const Vec2& p, double r) const {
     const double d = r + humans_[j].radius + s.spawn_gap;
     if ((p - humans_[j].center).norm() < d || (p - human_goal_[j]).norm() < d) return false;
   }
-  return true;
+  return clear_of_walls(p, r);  // the dearest test last
+}
+
+void CrowdEnv::draw_body(int h) {
+  const ScenarioParams& s = params_.scenario;
+  humans_[h].radius = s.human_radius_max > s.human_radius_min
+                          ? rng_.uniform(s.human_radius_min, s.human_radius_max)
+                          : s.human_radius_min;
+  human_pref_speed_[h] = s.human_speed_max > s.human_speed_min
+                             ? rng_.uniform(s.human_speed_min, s.human_speed_max)
+                             : s.human_speed_min;
 }
 
 void CrowdEnv::spawn_humans() {
@@ -135,12 +155,7 @@ void CrowdEnv::spawn_humans() {
   for (int restart = 0; restart < kMaxSpawnRestarts; ++restart) {
     bool placed_all = true;
     for (int h = 0; h < num_humans() && placed_all; ++h) {
-      humans_[h].radius = s.human_radius_max > s.human_radius_min
-                              ? rng_.uniform(s.human_radius_min, s.human_radius_max)
-                              : s.human_radius_min;
-      human_pref_speed_[h] = s.human_speed_max > s.human_speed_min
-                                 ? rng_.uniform(s.human_speed_min, s.human_speed_max)
-                                 : s.human_speed_min;
+      draw_body(h);
       bool ok = false;
       for (int trial = 0; trial < kMaxSpawnTrials && !ok; ++trial) {
         const double angle = rng_.uniform(0.0, 2 * kPi);
@@ -158,6 +173,15 @@ void CrowdEnv::spawn_humans() {
       const double gx = rng_.uniform(-n, n), gy = rng_.uniform(-n, n);
       human_goal_[h] = Vec2(-humans_[h].center.x() + gx, -humans_[h].center.y() + gy);
       human_vel_[h] = Vec2::Zero();
+      // With walls the goal must be clear of them too: new noise, a bounded number of times.
+      for (int trial = 0; !clear_of_walls(human_goal_[h], humans_[h].radius); ++trial) {
+        if (trial == kMaxSpawnTrials) {
+          placed_all = false;
+          break;
+        }
+        const double hx = rng_.uniform(-n, n), hy = rng_.uniform(-n, n);
+        human_goal_[h] = Vec2(-humans_[h].center.x() + hx, -humans_[h].center.y() + hy);
+      }
     }
     if (placed_all) return;
   }
@@ -168,6 +192,13 @@ void CrowdEnv::spawn_humans() {
 
 void CrowdEnv::renew_goal(int h) {
   const ScenarioParams& s = params_.scenario;
+  human_route_[h] = 0;
+  if (human_zone_[h] >= 0) {  // a layout's humans walk to the other goal zone
+    const int zone = static_cast<int>(plan_.human_goal.size()) - 1 - human_zone_[h];
+    if (layout_goal(h, zone, num_humans(), true, human_goal_[h])) human_zone_[h] = zone;
+    if (!waypoints_.empty()) human_via_[h] = human_via_point(human_zone_[h]);
+    return;
+  }
   const double n = s.spawn_noise, r = humans_[h].radius;
   Vec2 g = human_goal_[h];
   for (int trial = 0; trial < kMaxSpawnTrials; ++trial) {
@@ -175,7 +206,7 @@ void CrowdEnv::renew_goal(int h) {
     const double nx = rng_.uniform(-n, n), ny = rng_.uniform(-n, n);
     g = Vec2(s.circle_radius * std::cos(angle) + nx, s.circle_radius * std::sin(angle) + ny);
     bool ok = (g - robot_pos_).norm() >= r + s.robot_radius + s.spawn_gap &&
-              (g - goal_).norm() >= r + s.robot_radius + s.spawn_gap;
+              (g - goal_).norm() >= r + s.robot_radius + s.spawn_gap && clear_of_walls(g, r);
     for (int j = 0; j < num_humans() && ok; ++j) {
       if (j == h) continue;
       const double d = r + humans_[j].radius + s.spawn_gap;
@@ -191,22 +222,33 @@ void CrowdEnv::reset(std::uint64_t seed) {
   draw_episode_settings(seed);
   rng_.reseed(seed);
   goal_ = Vec2::Zero();
-  // Robot start: uniform in the square, at least min_start_goal_dist from the goal. The
-  // accepted area is at least ~2% of the square for any valid parameters, so this ends.
-  for (int trial = 0;; ++trial) {
-    robot_pos_ = Vec2(rng_.uniform(-s.start_half_width, s.start_half_width),
-                      rng_.uniform(-s.start_half_width, s.start_half_width));
-    if ((robot_pos_ - goal_).norm() >= s.min_start_goal_dist) break;
-    if (trial > 1000000) throw std::runtime_error("could not sample a robot start");
-  }
   robot_vel_ = Vec2::Zero();
+  if (s.has_walls()) {
+    draw_layout(seed);
+    place_scene();
+  } else {
+    // Robot start: uniform in the square, at least min_start_goal_dist from the goal. The
+    // accepted area is at least ~2% of the square for any valid parameters, so this ends.
+    for (int trial = 0;; ++trial) {
+      robot_pos_ = Vec2(rng_.uniform(-s.start_half_width, s.start_half_width),
+                        rng_.uniform(-s.start_half_width, s.start_half_width));
+      if ((robot_pos_ - goal_).norm() >= s.min_start_goal_dist) break;
+      if (trial > 1000000) throw std::runtime_error("could not sample a robot start");
+    }
+    spawn_humans();
+    if (!walls_.empty() || !waypoints_.empty()) {  // left by set_scene
+      use_walls({});
+      waypoints_.clear();
+    }
+  }
   unicycle_v_ = unicycle_omega_ = 0.0;
   // A holonomic base never needs to turn: its sensor frame stays on the world axes. A unicycle
-  // starts facing its goal.
+  // starts facing its goal (with walls: the route's first point).
+  Vec2 facing = goal_;
+  if (!waypoints_.empty()) facing = waypoints_[0];
   robot_theta_ = s.kinematics == Kinematics::kUnicycle
-                     ? std::atan2(goal_.y() - robot_pos_.y(), goal_.x() - robot_pos_.x())
+                     ? std::atan2(facing.y() - robot_pos_.y(), facing.x() - robot_pos_.x())
                      : 0.0;
-  spawn_humans();
   build_crowd();
   begin_episode(seed);
   // Pad the stacks with the first frame.
@@ -257,10 +299,20 @@ void CrowdEnv::set_scene(const Scene& scene) {
     robot_theta_ = 0.0;
     robot_vel_ = scene.robot_velocity;
   }
+  for (const Polygon& poly : scene.walls) check_polygon(poly, "set_scene: walls");
+  if (!scene.walls.empty() || s.has_walls()) use_walls(scene.walls);
+  if (scene.waypoints.size() > 1)
+    throw std::invalid_argument("set_scene: at most one waypoint, got " +
+                                std::to_string(scene.waypoints.size()));
+  waypoints_ = scene.waypoints;
+  robot_route_ = 0;
   for (std::size_t h = 0; h < nh; ++h) {
     humans_[h] = scene.humans[h];
     human_goal_[h] = scene.human_goals[h];
     human_vel_[h] = Vec2::Zero();
+    human_zone_[h] = -1;
+    human_route_[h] = 0;
+    if (!waypoints_.empty()) human_via_[h] = waypoints_[0];
     crowd_->set_agent_position(h, to_orca(humans_[h].center));
     crowd_->set_agent_velocity(h, OrcaVec(0.0, 0.0));
     crowd_->set_agent_radius(h, humans_[h].radius + s.orca_radius_pad + s.orca_safety_space);
@@ -314,9 +366,16 @@ StepResult CrowdEnv::step(double a0, double a1) {
   std::vector<Vec2>& prev_human = prev_human_;
   for (int h = 0; h < nh; ++h) {
     prev_human[h] = humans_[h].center;
-    Vec2 pref = human_goal_[h] - humans_[h].center;
+    Vec2 target = human_goal_[h];
+    if (!waypoints_.empty()) {
+      const double orca_radius = humans_[h].radius + s.orca_radius_pad + s.orca_safety_space;
+      target = route_target(humans_[h].center, human_goal_[h], human_via_[h], orca_radius,
+                            human_route_[h]);
+    }
+    Vec2 pref = target - humans_[h].center;
     const double d = pref.norm();
-    if (d > 1.0) pref /= d;
+    // Full speed towards a waypoint; towards the goal the raw vector inside 1 m.
+    if (d > 1.0 || (d > 0.0 && target != human_goal_[h])) pref /= d;
     crowd_->set_agent_pref_velocity(h, to_orca(pref));
   }
   if (robot_seen_) {
@@ -348,9 +407,14 @@ StepResult CrowdEnv::step(double a0, double a1) {
   ++stats_.steps;
   stats_.path_length += (robot_pos_ - prev_robot).norm();
 
+  if (!waypoints_.empty())
+    route_target(robot_pos_, goal_, waypoints_[0],
+                 s.robot_radius + s.orca_radius_pad + s.orca_safety_space, robot_route_);
+
   // 4. Judge the new state.
   StepResult r;
   const double gap = min_gap();
+  const bool wall_hit = !walls_.empty() && hits_wall(prev_robot, robot_pos_);
   bool swept = false;
   for (int h = 0; h < nh; ++h) {
     const double reach = humans_[h].radius + s.robot_radius;
@@ -361,10 +425,11 @@ StepResult CrowdEnv::step(double a0, double a1) {
   r.min_dist = static_cast<float>(std::min(gap, 1e3));
   r.swept_collision = swept;
   double reward;
-  if (gap < 0.0) {
+  if (gap < 0.0 || wall_hit) {
     reward = s.collision_penalty;
     r.terminated = true;
     r.code = kInfoCollision;
+    r.wall_collision = gap >= 0.0;  // a person's collision counts as one, with a wall or not
   } else if (goal_dist < s.robot_radius) {
     reward = s.success_reward;
     r.terminated = true;
@@ -404,8 +469,12 @@ void CrowdEnv::observe() {
   const int nh = num_humans();
   const std::size_t cells = params_.grid.num_cells();
   const int t = stats_.steps;
-  laser_.scan(robot_pos_, robot_theta_, humans_.data(), nh, nullptr, 0, ranges_.data(),
-              hit_ids_.data());
+  const bool walls = !walls_.empty();
+  if (walls) select_front_edges();
+  laser_.scan(robot_pos_, robot_theta_, humans_.data(), nh,
+              walls ? front_edges_.data() : nullptr,
+              walls ? static_cast<int>(front_edges_.size()) : 0, ranges_.data(),
+              hit_ids_.data(), walls ? segment_ids_.data() : nullptr);
   obs_head_ = (obs_head_ + 1) % params_.obs_frames;
   gt_head_ = (gt_head_ + 1) % params_.gt_frames;
   std::uint8_t* obs = &obs_ring_[obs_head_ * cells];
@@ -433,6 +502,7 @@ void CrowdEnv::observe() {
     detector_.update(t, robot_pos_, robot_theta_, humans_.data(), detected_.data(), nh);
   }
   grids_.ground_truth(robot_pos_, robot_theta_, humans_.data(), nh, &gt_ring_[gt_head_ * cells]);
+  if (walls) observe_walls(obs, &gt_ring_[gt_head_ * cells]);
 
   // A simple tracker for the model-based robot: velocity from consecutive detections of the
   // same human (identities are known; with position noise sd the velocity noise is
@@ -487,10 +557,28 @@ Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
   if (!planner) planner = std::make_unique<orca::Simulator<double>>(s.time_step, p);
   planner->set_time_step(s.time_step);
   planner->clear_agents();
+  planner->clear_obstacles();
+  if (!walls_.empty()) {
+    const auto& polygons = walls_.polygons();
+    const std::vector<std::uint8_t> seen = walls_seen();
+    std::vector<OrcaVec> vertices;
+    for (std::size_t k = 0; k < polygons.size(); ++k) {
+      if (!ground_truth && !seen[k]) continue;
+      vertices.clear();
+      for (const Vec2& v : polygons[k]) vertices.push_back(to_orca(v));
+      planner->add_obstacle(vertices);
+    }
+    planner->process_obstacles();
+  }
   planner->add_agent(to_orca(robot_pos_), p, to_orca(robot_vel_));
-  Vec2 pref = goal_ - robot_pos_;
+  Vec2 target = goal_;
+  if (!waypoints_.empty()) {
+    int passed = robot_route_;
+    target = route_target(robot_pos_, goal_, waypoints_[0], p.radius, passed);
+  }
+  Vec2 pref = target - robot_pos_;
   const double d = pref.norm();
-  if (d > 1.0) pref /= d;
+  if (d > 1.0 || (d > 0.0 && target != goal_)) pref /= d;
   planner->set_agent_pref_velocity(0, to_orca(pref * o.pref_speed));
   auto add_human = [&](const Circle& disk, double max_speed, const Vec2& v) {
     orca::AgentParams<double> q = p;

@@ -39,6 +39,11 @@ GridBuilder::GridBuilder(const GridParams& grid, const LaserParams& laser)
     }
   }
   beam_of_cell_.resize(fov_cells_.size());
+  const double a0 = laser_.angle_min(), inc = laser_.angle_increment();
+  for (int k = 0; k < laser_.num_beams; ++k) {
+    beam_cos_.push_back(static_cast<float>(std::cos(a0 + k * inc)));
+    beam_sin_.push_back(static_cast<float>(std::sin(a0 + k * inc)));
+  }
 }
 
 Vec2 GridBuilder::to_grid_frame(const Vec2& center, double heading, const Vec2& p) const {
@@ -129,6 +134,101 @@ void GridBuilder::paint_disk(const Vec2& center, double heading, const Circle& d
   }
 }
 
+void GridBuilder::paint_polygon(const Vec2& center, double heading, const Polygon& polygon,
+                                std::uint8_t code, std::uint8_t* out) const {
+  const int n = grid_.size;
+  const double res = grid_.resolution, half = 0.5 * n * res;
+  // The edges in the grid frame as (y range, x at y_lo, dx/dy), horizontal ones left out.
+  edges_.clear();
+  Vec2 lo(std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity());
+  Vec2 hi = -lo;
+  Vec2 prev = to_grid_frame(center, heading, polygon.empty() ? Vec2::Zero() : polygon.back());
+  for (const Vec2& p : polygon) {
+    const Vec2 q = to_grid_frame(center, heading, p);
+    if (!q.allFinite()) return;
+    lo = lo.cwiseMin(q);
+    hi = hi.cwiseMax(q);
+    if (q.y() != prev.y()) {
+      const bool up = q.y() > prev.y();
+      const Vec2& a = up ? prev : q;
+      const Vec2& b = up ? q : prev;
+      edges_.push_back({a.y(), b.y(), a.x(), (b.x() - a.x()) / (b.y() - a.y())});
+    }
+    prev = q;
+  }
+  if (polygon.size() < 3 || hi.x() < -half || lo.x() > half || hi.y() < -half || lo.y() > half)
+    return;  // nothing of it in the window
+  // Rows whose centre line meets the polygon, clipped to the window in double first.
+  const double r0 = std::clamp(std::ceil((lo.y() + half) / res - 0.5), 0.0, 1.0 * n);
+  const double r1 = std::clamp(std::floor((hi.y() + half) / res - 0.5), -1.0, n - 1.0);
+  double xs[64];
+  for (int i = static_cast<int>(r0); i <= static_cast<int>(r1); ++i) {
+    const double yc = -half + res * (i + 0.5);
+    // Crossings of the row's centre line with the edges, half-open in y as the crossing-number
+    // test (y_lo <= yc < y_hi); the cells between the 1st and 2nd, 3rd and 4th, ... are inside.
+    int m = 0;
+    for (const EdgeSpan& e : edges_) {
+      if (!(e.y_lo <= yc && yc < e.y_hi)) continue;
+      const double x = e.x_lo + (yc - e.y_lo) * e.slope;
+      if (m == 64) break;  // a polygon with more crossings of one row is drawn in part
+      int j = m++;
+      for (; j > 0 && xs[j - 1] > x; --j) xs[j] = xs[j - 1];  // insertion sort
+      xs[j] = x;
+    }
+    for (int c = 0; c + 1 < m; c += 2) {
+      // Columns whose centre lies strictly between the two crossings.
+      const double j0 = std::clamp(std::floor((xs[c] + half) / res - 0.5) + 1.0, 0.0, 1.0 * n);
+      const double j1 = std::clamp(std::ceil((xs[c + 1] + half) / res - 0.5) - 1.0, -1.0, n - 1.0);
+      if (j0 <= j1)
+        std::memset(out + i * n + static_cast<int>(j0), code,
+                    static_cast<std::size_t>(j1 - j0 + 1.0));
+    }
+  }
+}
+
+void GridBuilder::paint_returns(const Vec2& center, double heading, const float* ranges,
+                                const std::int16_t* static_ids, std::uint8_t code,
+                                std::uint8_t* out) const {
+  if (!center.allFinite() || !std::isfinite(heading)) return;
+  constexpr float kBehindSurface = 1e-3f;  // [m]
+  const int n = grid_.size;
+  // Single precision, four beams per instruction: a cell is 0.1 m, a rounding 1e-6 m.
+  const float inv_res = static_cast<float>(1.0 / grid_.resolution);
+  const float half = static_cast<float>(0.5 * n * grid_.resolution), size = static_cast<float>(n);
+  const float rmin = static_cast<float>(laser_.range_min);
+  const float reach = static_cast<float>(std::min(grid_.fov_radius, laser_.range_max));
+  // The sensor axes in the grid frame: the robot's own in a heading-aligned grid.
+  const double rel = grid_.heading_aligned ? 0.0 : heading;
+  const float ch = static_cast<float>(std::cos(rel)), sh = static_cast<float>(std::sin(rel));
+  // Locals: the byte stores below may alias any member, which the loop would reload.
+  const int nb = laser_.num_beams;
+  const float* cs = beam_cos_.data();
+  const float* sn = beam_sin_.data();
+  // In chunks: first every beam's cell (-1: none), a loop without branches that the compiler
+  // vectorises, then the stores.
+  constexpr int kChunk = 256;
+  std::int32_t cell[kChunk];
+  for (int c0 = 0; c0 < nb; c0 += kChunk) {
+    const int c1 = std::min(nb, c0 + kChunk);
+    for (int k = c0; k < c1; ++k) {
+      const float r = ranges[k];
+      const float d = r + kBehindSurface;
+      // Cell coordinates from the window's corner; truncation is floor for the ones inside.
+      const float x = (d * (ch * cs[k] - sh * sn[k]) + half) * inv_res;
+      const float y = (d * (sh * cs[k] + ch * sn[k]) + half) * inv_res;
+      // & not &&: no branches; NaN fails every comparison.
+      const bool paint = (static_ids[k] >= 0) & (r >= rmin) & (r < reach) & (x >= 0.0f) &
+                         (x < size) & (y >= 0.0f) & (y < size);
+      const std::int32_t at = static_cast<std::int32_t>(paint ? y : 0.0f) * n +
+                              static_cast<std::int32_t>(paint ? x : 0.0f);
+      cell[k - c0] = paint ? at : -1;
+    }
+    // Stores without branches: a beam that paints nothing writes a scratch byte.
+    std::uint8_t sink = 0;
+    for (int k = 0; k < c1 - c0; ++k) *(cell[k] >= 0 ? out + cell[k] : &sink) = code;
+  }
+}
+
 void GridBuilder::ground_truth(const Vec2& center, double heading, const Circle* disks,
                                int num_disks, std::uint8_t* out) const {
   std::memset(out, kFree, grid_.num_cells());
@@ -180,10 +280,14 @@ void GridBuilder::observation_from_scan(const Vec2& center, double heading, cons
     // readings outside [range_min, range_max] see nothing.
     const bool valid = r >= rmin && r <= rmax;  // false for NaN
     const bool to_max = r == inf;
-    for (std::int32_t c = start[k]; c < start[k + 1]; ++c) {
+    const std::int32_t end = start[k + 1];  // a local: the byte stores may alias start[]
+    // Every cell of the sector is free in the template: writing free or unknown without a
+    // branch gives the same grid (no mispredicted branch per cell).
+    static_assert(kFree == 0 && kUnknown == 1, "the store below writes !seen");
+    for (std::int32_t c = start[k]; c < end; ++c) {
       const float d = cells[c].dist;
       const bool seen = valid ? d < r : (to_max && d <= rmax);
-      if (!seen) out[cells[c].index] = kUnknown;
+      out[cells[c].index] = static_cast<std::uint8_t>(!seen);
     }
   }
   for (int h = 0; h < num_detections; ++h)

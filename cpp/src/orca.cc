@@ -357,6 +357,15 @@ void Simulator<Real>::process_obstacles() {
 }
 
 template <class Real>
+void Simulator<Real>::clear_obstacles() {
+  vertices_.clear();
+  obstacle_tree_.clear();
+  obstacle_root_ = -1;
+  obstacles_processed_ = false;
+  for (std::size_t i = 0; i < num_agents_; ++i) agents_[i].obstacle_neighbors.clear();
+}
+
+template <class Real>
 int Simulator<Real>::build_obstacle_tree_recursive(const std::vector<std::size_t>& edges) {
   if (edges.empty()) return -1;
 

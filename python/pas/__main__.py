@@ -13,6 +13,7 @@ from pas.resources import data_dir
 COMMANDS = {
     "evaluate": "a policy or an ORCA baseline on the test seeds, with the paper's metrics",
     "render": "GIF, MP4 and trajectory plot of one episode (one or several policies)",
+    "scenario": "a look at a scenario (walls, starts, goals, people) before anything is played",
     "table": "result files side by side (markdown)",
     "pretrain": "GT-VAE pre-training",
     "train": "PaS-VAE or any learned method with recurrent PPO",

@@ -48,6 +48,7 @@ struct BatchBuffers {
   float* episode_path_length = nullptr;        // optional (N,) [m]
   std::int32_t* episode_discomfort_steps = nullptr;  // optional (N,)
   std::uint8_t* episode_swept_collision = nullptr;   // optional (N,)
+  std::uint8_t* wall_collision = nullptr;  // optional (N,) the step's collision was with a wall
 };
 
 // The table of the buffers above, listed once: BatchEnv::set_buffers checks the required ones
@@ -118,6 +119,8 @@ inline constexpr BufferSlot kBatchBuffers[] = {
         "episode_discomfort_steps", BufferType::kInt32, BufferShape::kPerEnv, false),
     detail::slot<&BatchBuffers::episode_swept_collision>(
         "episode_swept_collision", BufferType::kUint8, BufferShape::kPerEnv, false),
+    detail::slot<&BatchBuffers::wall_collision>("wall_collision", BufferType::kUint8,
+                                                BufferShape::kPerEnv, false),
 };
 
 class BatchEnv {

@@ -1,5 +1,7 @@
 // The paper's circle-crossing scenario (SPEC section 2): one robot among ORCA humans who do not
 // see it (unless scenario.robot_visible), with the laser, both occupancy grids and their frame stacks.
+// Optionally with static obstacles (docs/walls.md): the corridor and corner layouts, or polygons
+// of the user's; without them every episode is the one of before, bit for bit.
 //
 // Units: metres, seconds, radians; world frame with the robot's goal at the origin.
 // Step order: robot action is limited and applied -> humans take one ORCA step -> the robot
@@ -17,7 +19,9 @@
 #include "pas/geometry.h"
 #include "pas/grid.h"
 #include "pas/laser.h"
+#include "pas/layout.h"
 #include "pas/rng.h"
+#include "pas/walls.h"
 
 namespace pas {
 
@@ -83,11 +87,35 @@ struct ScenarioParams {
   double progress_factor = 2.0;        // reward = factor * (d_goal(t-1) - d_goal(t))
   double spin_penalty = 0.0;           // unicycle: reward -= spin_penalty * dtheta^2
   double back_penalty = 0.0;           // unicycle: reward -= back_penalty * |v| when v < 0
+  // Static obstacles (docs/walls.md). Each X with an X_max takes a per-episode range [X, X_max]
+  // (-1: X is fixed), drawn from a stream of its own (CrowdEnv::reset).
+  Layout layout = Layout::kOpen;   // open: the circle crossing, walls only from `obstacles`
+  double corridor_width = 3.0;     // corridor: free width between the walls [m]
+  double corridor_width_max = -1.0;
+  double corridor_length = 12.0;   // corridor: length [m], >= 6
+  double corridor_length_max = -1.0;
+  double corner_arm_width = 2.5;   // corner: free width of both arms [m]
+  double corner_arm_width_max = -1.0;
+  double corner_arm_length = 6.0;  // corner: length of each arm beyond the junction [m], >= 3
+  double corner_arm_length_max = -1.0;
+  double wall_thickness = 0.2;     // the layouts' walls [m]
+  double layout_angle = 0.0;       // the scene's rotation about the robot's goal [rad], [0, 2pi]
+  double layout_angle_max = -1.0;
+  double layout_mirror = 0.0;      // probability per episode that the scene is mirrored
+  // Polygons of the user's, counter-clockwise, in the layout's frame (the world frame for
+  // `open`); added to the layout's walls. Not in the parameter table: read apart.
+  std::vector<Polygon> obstacles;
 
   void validate() const;  // throws std::invalid_argument naming the parameter
+  // The checks of the walls (crowd_walls.cc): ranges, widths that leave room, every obstacle a
+  // simple counter-clockwise polygon, and with obstacles of the user's a robot goal and start
+  // clear of them and connected at the robot's radius (at both ends of the dimension ranges).
+  void validate_walls() const;
   int max_humans() const { return num_humans_max > num_humans ? num_humans_max : num_humans; }
   // Whether episodes differ in crowd size or in the robot's visibility.
   bool randomized() const { return num_humans_max >= 0 || robot_visible > 0.0; }
+  // Whether the scene has static obstacles.
+  bool has_walls() const { return layout != Layout::kOpen || !obstacles.empty(); }
 
   // The parameter table: f(key, field, rule) for every field, in the order of the dict keys.
   // validate(), the Python dict readers and pas._core.env_param_spec() all read it; the
@@ -129,6 +157,19 @@ struct ScenarioParams {
     // reversing.
     f("spin_penalty", self.spin_penalty, R::at_least(0.0));
     f("back_penalty", self.back_penalty, R::at_least(0.0));
+    f("layout", self.layout, R::one_of(kLayoutNames));
+    f("corridor_width", self.corridor_width, R::above(0.0));  // > 2 (radius + spawn_gap)
+    f("corridor_width_max", self.corridor_width_max, R::at_least(-1.0));  // -1 or >= X
+    f("corridor_length", self.corridor_length, R::at_least(6.0));
+    f("corridor_length_max", self.corridor_length_max, R::at_least(-1.0));
+    f("corner_arm_width", self.corner_arm_width, R::above(0.0));  // > 2 (radius + spawn_gap)
+    f("corner_arm_width_max", self.corner_arm_width_max, R::at_least(-1.0));
+    f("corner_arm_length", self.corner_arm_length, R::at_least(3.0));
+    f("corner_arm_length_max", self.corner_arm_length_max, R::at_least(-1.0));
+    f("wall_thickness", self.wall_thickness, R::above(0.0));
+    f("layout_angle", self.layout_angle, R::in(0.0, kTwoPi));
+    f("layout_angle_max", self.layout_angle_max, R::in(-1.0, kTwoPi));
+    f("layout_mirror", self.layout_mirror, R::in(0.0, 1.0));
   }
 };
 
@@ -182,6 +223,7 @@ struct StepResult {
   std::int32_t code = kInfoNothing;
   float min_dist = 0.0f;       // smallest surface gap robot-human after the move [m]
   bool swept_collision = false;  // the bodies overlapped at some time during the step
+  bool wall_collision = false;   // the collision (code kInfoCollision) was with a wall
 };
 
 // Running totals of the current episode.
@@ -203,6 +245,10 @@ struct Scene {
   double robot_speed = 0.0;    // unicycle v [m/s]
   std::vector<Circle> humans;  // centre [m] and radius [m]; humans start at rest
   std::vector<Vec2> human_goals;  // [m]; a human at its goal stands still
+  // Static obstacles (counter-clockwise polygons) and the route's waypoints; they replace the
+  // episode's (none when empty).
+  std::vector<Polygon> walls;
+  std::vector<Vec2> waypoints;
 };
 
 class CrowdEnv {
@@ -232,7 +278,9 @@ class CrowdEnv {
 
   // The action the ORCA robot would take now: against every human (ground_truth) or only the
   // detections of the current observation (detections()): humans at their detected positions
-  // with the tracker's velocities, phantoms standing still.
+  // with the tracker's velocities, phantoms standing still. With walls it also avoids every
+  // wall (ground_truth) or the walls its laser hits this step (walls_seen()), and heads for the
+  // route's next point (the goal once the straight way there is clear).
   Vec2 orca_action(bool ground_truth, const RobotOrcaParams& orca) const;
 
   // Observation and ground-truth stacks, oldest frame first (codes of grid.h).
@@ -258,17 +306,49 @@ class CrowdEnv {
   const std::vector<Detection>& detections() const { return detector_.current(); }
   const std::vector<int>& last_seen_step() const { return last_seen_; }  // -1: never
   const std::vector<float>& scan() const { return ranges_; }
+  // Static obstacles of this episode (world frame), the route's waypoints, and per polygon
+  // whether a laser beam hit one of its edges this step.
+  const Walls& walls() const { return walls_; }
+  const std::vector<Vec2>& waypoints() const { return waypoints_; }
+  std::vector<std::uint8_t> walls_seen() const;  // computed from the current scan
   int step_count() const { return stats_.steps; }
   const EpisodeStats& stats() const { return stats_; }
 
  private:
   void resize_crowd(int n);  // the per-human vectors
   void draw_episode_settings(std::uint64_t seed);  // crowd size, visibility, fault levels
+  // Scenes with walls (crowd_walls.cc): the episode's layout dimensions and frame from their
+  // own stream, then walls, robot start and goal, and humans from the scenario's.
+  void draw_layout(std::uint64_t seed);
+  void place_scene();
+  void place_open_robot(ReachMap* reach);
+  void place_layout_robot(ReachMap* reach);
+  void place_layout_humans();
+  // A goal in the zone clear of the walls, and if the trials find one, of the robot, its goal
+  // and humans 0..others-1 but h (the layout's frame, or the world's when `world`); false when
+  // no trial was clear of the walls.
+  bool layout_goal(int h, int zone, int others, bool world, Vec2& goal);
+  void use_walls(const std::vector<Polygon>& world_walls);  // walls_, the crowd's obstacles
+  bool clear_of_walls(const Vec2& p, double r) const;
+  // The route's next point from p, towards `goal` through `via` (the waypoint or a human's own
+  // point near it), for someone who must keep `clearance` from the walls; `passed` tells
+  // whether the waypoint is behind (updated here: the waypoint is passed within
+  // waypoint_reach_ of via, or once the straight way to the goal is clear).
+  Vec2 route_target(const Vec2& p, const Vec2& goal, const Vec2& via, double clearance,
+                    int& passed) const;
+  Vec2 human_via_point(int zone);  // a human's own waypoint (world frame) towards the zone
+  bool hits_wall(const Vec2& from, const Vec2& to) const;  // the robot's move, disk or path
   void build_crowd();  // the humans' ORCA agents (and the robot's when it is seen)
+  void draw_body(int h);  // radius, then preferred speed of human h
   void spawn_humans();
   bool clear_of_others(int self, const Vec2& p, double r) const;
   void renew_goal(int h);
   void observe();  // laser, detection, grids, stacks
+  // Walls in the newest frames: G_t's static occupancy, O_t's seen wall cells.
+  void observe_walls(std::uint8_t* obs, std::uint8_t* gt);
+  // The wall edges whose outer side faces the robot (every edge of a wall it is inside): a ray
+  // from outside a polygon enters it through such an edge, so the laser needs no others.
+  void select_front_edges();
   // Fresh episode statistics for `seed`, the progress baseline, no one seen yet; observes.
   void begin_episode(std::uint64_t seed);
   double min_gap() const;
@@ -296,6 +376,21 @@ class CrowdEnv {
   std::vector<Circle> detection_disks_;
   std::vector<float> ranges_;
   std::vector<std::int16_t> hit_ids_;
+  // Static obstacles of the episode (world frame) and what goes with them.
+  Walls walls_;
+  std::vector<Vec2> waypoints_;
+  double waypoint_reach_ = 1.0;  // a waypoint is passed within this of it [m]
+  LayoutDims dims_;
+  LayoutPlan plan_;     // the layout frame's areas (humans' goal zones)
+  SceneFrame frame_;    // layout frame -> world frame
+  std::vector<int> human_zone_;    // per human: the goal zone of its current goal
+  std::vector<int> human_route_;   // per human: 1 once the waypoint is passed
+  std::vector<Vec2> human_via_;    // per human: its own point near the waypoint (world frame)
+  int robot_route_ = 0;            // 1 once the robot has passed the waypoint
+  std::vector<std::int16_t> segment_ids_;  // per beam: index into front_edges_, -1 none
+  std::vector<Segment> front_edges_;
+  std::vector<int> front_ids_;  // the index in walls_.edges() of every front edge
+
   // Ring buffers of frames; head_ is the slot of the newest frame.
   std::vector<std::uint8_t> obs_ring_, gt_ring_;
   int obs_head_ = 0, gt_head_ = 0;

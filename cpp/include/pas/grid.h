@@ -14,6 +14,7 @@
 #include "pas/common.h"
 #include "pas/geometry.h"
 #include "pas/laser.h"
+#include "pas/walls.h"
 
 namespace pas {
 
@@ -71,6 +72,20 @@ class GridBuilder {
   void paint_disk(const Vec2& center, double heading, const Circle& disk, std::uint8_t code,
                   std::uint8_t* out) const;
 
+  // Marks the cells whose centre lies inside `polygon` (world frame; any orientation, edges
+  // that do not cross) with `code`: the static occupancy of G_t.
+  void paint_polygon(const Vec2& center, double heading, const Polygon& polygon,
+                     std::uint8_t code, std::uint8_t* out) const;
+
+  // Marks with `code` the cell that holds the end point of every beam with a static return
+  // within [range_min, range_max] and nearer than fov_radius (the point 1 mm behind the surface
+  // the beam hit, so that a return on a cell border falls into the obstacle): the static
+  // obstacles the laser sees in O_t. `heading` is the sensor's x axis in the world frame;
+  // static_ids: num_beams values, >= 0 where the return is from a static obstacle (the laser's
+  // segment ids), -1 elsewhere.
+  void paint_returns(const Vec2& center, double heading, const float* ranges,
+                     const std::int16_t* static_ids, std::uint8_t code, std::uint8_t* out) const;
+
  private:
   struct FovCell {
     std::int32_t index;  // row-major cell index
@@ -84,6 +99,7 @@ class GridBuilder {
 
   GridParams grid_;
   LaserParams laser_;
+  std::vector<float> beam_cos_, beam_sin_;  // beam directions in the sensor frame
   std::vector<FovCell> fov_cells_;
   mutable std::vector<std::int32_t> beam_of_cell_;  // per fov cell, -1 outside the field of view
   struct CellRef {
@@ -98,6 +114,11 @@ class GridBuilder {
   mutable std::vector<std::uint8_t> done_;  // per beam: sees its whole sector (scratch)
   mutable double cached_heading_;
   mutable bool cache_valid_ = false;
+  // Scratch of paint_polygon: the edges of the polygon being painted, lowest end first.
+  struct EdgeSpan {
+    double y_lo, y_hi, x_lo, slope;  // grid frame [m]; slope = dx/dy
+  };
+  mutable std::vector<EdgeSpan> edges_;
 };
 
 }  // namespace pas

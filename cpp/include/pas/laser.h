@@ -46,14 +46,27 @@ class Laser {
 
   // Casts one scan from `origin` with the sensor x axis at `heading` (world frame).
   // ranges: num_beams values [m]; hit_ids (optional, may be null): index into `disks` of the disk
-  // that gave each return, -1 for none or a segment. A sensor inside a disk reads 0 on every beam.
+  // that gave each return, -1 for none or a segment; segment_ids (optional): index into
+  // `segments` of the segment that gave each return, -1 for none or a disk. A sensor inside a
+  // disk reads 0 on every beam.
   void scan(const Vec2& origin, double heading, const Circle* disks, int num_disks,
-            const Segment* segments, int num_segments, float* ranges,
-            std::int16_t* hit_ids) const;
+            const Segment* segments, int num_segments, float* ranges, std::int16_t* hit_ids,
+            std::int16_t* segment_ids = nullptr) const;
 
  private:
+  void cast_disks(const Vec2& origin, double heading, const Circle* disks, int num_disks,
+                  float* ranges, std::int16_t* hit_ids) const;
+  void cast_segments(const Vec2& origin, double heading, const Segment* segments,
+                     int num_segments, float* ranges, std::int16_t* hit_ids,
+                     std::int16_t* segment_ids) const;
+  // Segment s (a, e = b - a in the sensor frame) against the beams k0 .. k1 - 1.
+  void cast_segment_run(double ax, double ay, double ex, double ey, double rmax, int k0, int k1,
+                        int s, float* ranges, std::int16_t* hit_ids,
+                        std::int16_t* segment_ids) const;
+
   LaserParams params_;
   std::vector<double> cos_, sin_;  // beam directions in the sensor frame
+  std::vector<float> cos_f_, sin_f_;  // the same in single precision (the segments' loop)
 };
 
 }  // namespace pas

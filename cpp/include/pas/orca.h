@@ -151,6 +151,9 @@ class Simulator {
   // Builds the obstacle kd-tree. Obstacles count only once this has been called; a second call
   // does nothing. The tree may split edges, which appends vertices (num_obstacle_vertices()).
   void process_obstacles();
+  // Removes every obstacle (agents stay), so that another episode can add its own; the
+  // simulator is then as if no obstacle had ever been added. Storage is kept.
+  void clear_obstacles();
 
   // One simulation step: neighbours and new velocities for all agents, then
   // velocity = new velocity and position += velocity * time_step for all agents.

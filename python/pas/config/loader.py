@@ -94,8 +94,34 @@ def read_yaml(path: Path) -> dict:
 # ---- typed merge --------------------------------------------------------------------------------
 
 
+def _polygons(value: Any, where: str) -> tuple:
+    """A list of polygons, each a list of [x, y] pairs of finite numbers, as tuples. The core
+    checks the geometry (at least 3 vertices, counter-clockwise, simple, a playable scene)."""
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{where}: expected a list of polygons [[[x, y], ...], ...], "
+                          f"got {value!r}")
+    out = []
+    for k, poly in enumerate(value):
+        if not isinstance(poly, (list, tuple)):
+            raise ConfigError(f"{where}[{k}]: expected a polygon, a list of [x, y] vertices, "
+                              f"got {poly!r}")
+        verts = []
+        for i, v in enumerate(poly):
+            ok = isinstance(v, (list, tuple)) and len(v) == 2 and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                for c in v)
+            if not ok:
+                raise ConfigError(f"{where}[{k}] vertex {i}: expected [x, y], two finite "
+                                  f"numbers, got {v!r}")
+            verts.append((float(v[0]), float(v[1])))
+        out.append(tuple(verts))
+    return tuple(out)
+
+
 def _coerce(value: Any, typ, f: dataclasses.Field, where: str):
     meta = f.metadata
+    if meta.get("polygons"):
+        return _polygons(value, where)
     if meta.get("ranged") and isinstance(value, (list, tuple)):
         # A per-episode range [lo, hi] of a scalar field; [v, v] is the single value v.
         if len(value) != 2:
@@ -184,6 +210,16 @@ def _cross_checks(cfg: Config) -> None:
     if cfg.env.grid_source == "analytic" and cfg.env.detector != type(cfg.env.detector)():
         raise ConfigError("env.detector: faults need env.grid_source 'scan' (the analytic "
                           "builder paints the humans it finds itself)")
+    if cfg.env.grid_source == "analytic" and cfg.env.has_walls():
+        raise ConfigError(f"env.scenario.layout: walls (layout '{s.layout}' or obstacles) need "
+                          "env.grid_source 'scan' (the analytic builder knows disks only)")
+    room = 2 * (max(s.robot_radius, s.human_radius_max) + s.spawn_gap)
+    for layout, key in (("corridor", "corridor_width"), ("corner", "corner_arm_width")):
+        width = getattr(s, key)
+        if s.layout == layout and (min(width) if isinstance(width, tuple) else width) <= room:
+            raise ConfigError(f"env.scenario.{key}: must be > 2 (max(robot_radius, "
+                              f"human_radius_max) + spawn_gap) = {room:g} m, so that the robot "
+                              f"and a human fit side by side, got {width!r}")
     if not 1 <= len(cfg.model.channels) <= 8:
         raise ConfigError("model.channels: one entry per conv block, 1 to 8 (paper: 5 blocks "
                           "for 100 cells; 4 for 50)")
@@ -292,7 +328,11 @@ def load_config(paths: Iterable[str | os.PathLike] = (), overrides: Iterable[str
 # defaults, so a config that does not use them keeps its hash (a sweep still resumes its runs).
 HASH_OMITS_AT_DEFAULT = ("env.detector", "ppo.rl_trains_encoder", "model.rl_features",
                          "model.action_dist", "env.scenario.robot_visible", "pretrain.init",
-                         "model.state_frame")
+                         "model.state_frame", "env.scenario.layout",
+                         "env.scenario.corridor_width", "env.scenario.corridor_length",
+                         "env.scenario.corner_arm_width", "env.scenario.corner_arm_length",
+                         "env.scenario.wall_thickness", "env.scenario.layout_angle",
+                         "env.scenario.layout_mirror", "env.scenario.obstacles")
 
 
 def config_hash(cfg: Config) -> str:

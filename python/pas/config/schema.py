@@ -20,11 +20,13 @@ class ConfigError(PasError, ValueError):
     """A configuration value or file is invalid; the message names the file and key path."""
 
 
-def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None, ranged=False):
+def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None, ranged=False,
+       polygons=False):
     """A dataclass field with its documentation and valid range. A ``ranged`` field takes a
-    value or a per-episode range ``[lo, hi]`` (kept as a tuple; see RANGED_FIELDS)."""
+    value or a per-episode range ``[lo, hi]`` (kept as a tuple; see RANGED_FIELDS); a
+    ``polygons`` field a list of polygons, each a list of ``[x, y]`` vertices."""
     meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices,
-            "ranged": ranged}
+            "ranged": ranged, "polygons": polygons}
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda: tuple(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -73,6 +75,32 @@ class ScenarioConfig:
     progress_factor: float = _f(2.0, "progress reward = factor * (d_goal(t-1) - d_goal(t))")
     spin_penalty: float = _f(0.0, "unicycle: reward -= spin_penalty * dtheta^2", lo=0)
     back_penalty: float = _f(0.0, "unicycle: reward -= back_penalty * |v| when v < 0", lo=0)
+    layout: str = _f("open", "the scene (docs/walls.md): open (the circle crossing; walls only "
+                     "from obstacles), corridor (the robot walks along a hallway closed at both "
+                     "ends, people walk it both ways keeping to their right) or corner (an L "
+                     "junction closed at both ends, the robot and its goal in different arms, "
+                     "people coming round the corner)", choices=("open", "corridor", "corner"))
+    corridor_width: float = _f(3.0, "corridor: free width between the walls [m], or a range "
+                               "[lo, hi] drawn per episode; > 2 (max(robot_radius, "
+                               "human_radius_max) + spawn_gap)", lo=0, lo_open=True, ranged=True)
+    corridor_length: float = _f(12.0, "corridor: length [m] (closed ends), or a range", lo=6,
+                                ranged=True)
+    corner_arm_width: float = _f(2.5, "corner: free width of both arms [m], or a range; > 2 "
+                                 "(max(robot_radius, human_radius_max) + spawn_gap)", lo=0,
+                                 lo_open=True, ranged=True)
+    corner_arm_length: float = _f(6.0, "corner: length of each arm beyond the junction [m], or "
+                                  "a range", lo=3, ranged=True)
+    wall_thickness: float = _f(0.2, "thickness of the layouts' walls [m]", lo=0, lo_open=True)
+    layout_angle: float = _f(0.0, "rotation of the whole scene about the robot's goal [rad], or "
+                             "a range drawn per episode, e.g. [0, 6.283185307179586]", lo=0,
+                             hi=2 * math.pi, ranged=True)
+    layout_mirror: float = _f(0.0, "probability per episode that the scene is mirrored (the "
+                              "corner turns right instead of left)", lo=0, hi=1)
+    obstacles: tuple = _f((), "static obstacles of the user's: polygons [[x, y], ...] with at "
+                          "least 3 vertices, counter-clockwise, not self-intersecting, in the "
+                          "layout's frame (open: the world frame, goal at the origin); added to "
+                          "the layout's walls; a robot goal or start inside them, or a goal the "
+                          "start cannot reach at the robot's radius, is refused", polygons=True)
 
 
 @dataclass
@@ -152,15 +180,23 @@ class EnvConfig:
     def randomized(self) -> bool:
         """Whether episodes differ in crowd size, robot visibility or detector fault levels."""
         return (self.scenario.robot_visible > 0 or any(
-            isinstance(getattr(getattr(self, sec), name), tuple) for sec, name in RANGED_FIELDS))
+            isinstance(getattr(getattr(self, sec), name), tuple) for sec, name in RANGED_FIELDS
+            if (sec, name) not in LAYOUT_RANGED_FIELDS))
+
+    def has_walls(self) -> bool:
+        """Whether the scene has static obstacles (a layout with walls or obstacles given)."""
+        return self.scenario.layout != "open" or bool(self.scenario.obstacles)
 
 
 # EnvConfig fields that stay in Python (buffer dtype, thread count); the core reads all others.
 PYTHON_ONLY_ENV_FIELDS = ("grid_dtype", "num_threads")
 # (section, field) of the env fields that take a per-episode range (the core's X and X_max).
+LAYOUT_RANGED_FIELDS = (("scenario", "corridor_width"), ("scenario", "corridor_length"),
+                        ("scenario", "corner_arm_width"), ("scenario", "corner_arm_length"),
+                        ("scenario", "layout_angle"))
 RANGED_FIELDS = (("scenario", "num_humans"), ("detector", "miss_prob"),
                  ("detector", "false_positives"), ("detector", "position_noise"),
-                 ("detector", "latency_steps"))
+                 ("detector", "latency_steps")) + LAYOUT_RANGED_FIELDS
 
 
 @dataclass
@@ -360,14 +396,17 @@ class Config:
         """The nested dict the compiled core takes (everything but Python-side knobs)."""
         return self.env.core_params()
 
+def _plain(v):
+    """Tuples, nested ones too, as lists (what YAML and JSON write)."""
+    return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
+
+
 def config_to_dict(obj) -> dict:
     out = {}
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
         if dataclasses.is_dataclass(v):
             out[f.name] = config_to_dict(v)
-        elif isinstance(v, tuple):
-            out[f.name] = list(v)
         else:
-            out[f.name] = v
+            out[f.name] = _plain(v)
     return out

@@ -7,6 +7,10 @@ Figures (medians over repeats, one thread unless named):
                            throughput even when other processes share the machine
   env_steps_per_s_2threads the same with two worker threads
   env_steps_per_s_analytic the same with the exact analytic-shadow observation grid
+  env_steps_per_s_corridor the same in the wall scenarios (configs/corridor.yaml, corner.yaml)
+  env_steps_per_s_corner   with the paper's 6 humans, so that only the walls differ;
+                           env_step_us_<layout> and wall_step_ratio_<layout> (its step time over
+                           the open scenario's) beside them (docs/walls.md: within 2x)
   orca_agent_steps_per_s   1000-agent ORCA crowd (float32; RVO2's Circle example scaled to 1000
                            agents), agent-steps per second; orca_agent_step_us its inverse
   orca_6_agent_step_us     one ORCA step of the paper's 6 humans (float32)
@@ -72,8 +76,9 @@ def _median_rate(fn, work: float, repeats: int, clock=time.perf_counter) -> floa
 
 
 def bench_env(steps: int, repeats: int, threads: int = 1, source: str = "scan",
-              num_envs: int = 16, clock=time.perf_counter) -> float:
-    cfg = EnvConfig(grid_source=source)
+              num_envs: int = 16, clock=time.perf_counter,
+              config: EnvConfig | None = None) -> float:
+    cfg = config or EnvConfig(grid_source=source)
     env = _core.BatchEnv(num_envs, core_params(cfg), 2000, threads)
     env.set_buffers(make_buffers(num_envs, cfg), cfg.grid_dtype)
     rng = np.random.default_rng(0)
@@ -94,6 +99,16 @@ def bench_calls(fn, calls: int, repeats: int) -> float:
 
     run()
     return 1e6 / _median_rate(run, calls, repeats)  # microseconds per call
+
+
+WALL_LAYOUTS = ("corridor", "corner")
+
+
+def wall_config(layout: str) -> EnvConfig:
+    """The shipped wall scenario ``configs/<layout>.yaml`` with the paper's crowd of 6."""
+    from pas.config import load_config
+    return load_config([find_data(f"configs/{layout}.yaml")],
+                       [f"env.scenario.num_humans={EnvConfig().scenario.num_humans}"]).env
 
 
 def _median(fn, repeats: int) -> float:
@@ -118,6 +133,11 @@ def run_all(quick: bool = False, repeats: int = 5) -> dict:
         "observation_grid_us": _median(lambda: k.observation_grid_us(n_calls), repeats),
         "ground_truth_grid_us": _median(lambda: k.ground_truth_grid_us(n_calls), repeats),
     }
+    for layout in WALL_LAYOUTS:
+        rate = bench_env(int(400 * s), repeats, config=wall_config(layout))
+        out[f"env_steps_per_s_{layout}"] = rate
+        out[f"env_step_us_{layout}"] = 1e6 / rate
+        out[f"wall_step_ratio_{layout}"] = out["env_steps_per_s"] / rate
     sim, goals = _python_orca(6)
     out["python_orca_6_agent_step_us"] = bench_calls(sim.do_step, int(5000 * s), repeats)
     out["env_step_us"] = 1e6 / out["env_steps_per_s"]

@@ -39,6 +39,7 @@ class EpisodeRecord:
     final_speed: float
     final_gap: float     # gap to the nearest human after the last step
     min_gap: float       # closest gap of the episode
+    wall_collision: bool = False  # the collision was with a wall (static obstacle)
 
 
 class EpisodeObserver:
@@ -99,7 +100,8 @@ def _record(info: dict, i: int, seed: int, min_gap: float) -> EpisodeRecord:
                          swept_collision=bool(ep["swept_collision"][i]),
                          final_goal_dist=float(np.hypot(final[0], final[1])),
                          final_speed=float(np.hypot(final[2], final[3])),
-                         final_gap=float(info["min_dist"][i]), min_gap=min_gap)
+                         final_gap=float(info["min_dist"][i]), min_gap=min_gap,
+                         wall_collision=bool(info["wall_collision"][i]))
 
 
 def success_summary(records: list[EpisodeRecord]) -> dict:

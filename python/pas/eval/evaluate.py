@@ -28,6 +28,11 @@ adds one row per episode (``EPISODE_COLUMNS``): its outcome and length, and the 
 to the goal, speed and gap to the nearest human after its last step, which says where timed-out
 episodes stall. The files are written atomically; bad arguments, a bad config or an unwritable
 output path fail before any work.
+
+With walls (``env.scenario.layout`` corridor or corner, or ``env.scenario.obstacles``) a collision
+with a wall counts as a collision, and apart too: ``wall_collision_rate`` (of all episodes, with
+``*_se``), ``wall_collisions``, ``wall_collision_seeds`` and a ``wall_collision`` column in the
+per-episode rows.
 """
 
 from __future__ import annotations
@@ -96,6 +101,8 @@ def make_policy(method: str, cfg: Config, agent=None):
 EPISODE_COLUMNS = ("seed", "outcome", "steps", "time_s", "path_length_m", "discomfort_steps",
                    "swept_collision", "final_goal_dist_m", "final_speed_mps", "final_gap_m",
                    "min_gap_m")
+# With walls, one more: 1 for a collision with a wall.
+WALL_EPISODE_COLUMNS = EPISODE_COLUMNS + ("wall_collision",)
 
 
 class _ImageSimilarity(EpisodeObserver):
@@ -148,7 +155,7 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
     """
     from pas import _core
     from pas.sim.envs import INFO_NAMES, CrowdVectorEnv
-    from pas.eval.metrics import summarize_episodes
+    from pas.eval.metrics import binomial_se, summarize_episodes
 
     episodes = cfg.eval.episodes if episodes is None else int(episodes)
     seed_base = cfg.eval.seed_base if seed_base is None else int(seed_base)
@@ -183,14 +190,24 @@ def run_evaluation(cfg: Config, policy, episodes: int | None = None, seed_base: 
             out.update(observer.est.summary("is_est_"))
             out.update(observer.recall.summary())
         out["is_stride"] = is_stride
+    walls = cfg.env.has_walls()
+    if walls:
+        hit = [r.seed for r in ordered if r.wall_collision]
+        out["wall_collision_rate"] = len(hit) / len(ordered)
+        out["wall_collision_rate_se"] = binomial_se(out["wall_collision_rate"], len(ordered))
+        out["wall_collisions"] = len(hit)
+        out["wall_collision_seeds"] = hit
     if per_episode is not None:
         dt = cfg.env.scenario.time_step
         for r in ordered:
             end = (r.final_goal_dist, r.final_speed, r.final_gap, r.min_gap)
-            per_episode.append(dict(zip(EPISODE_COLUMNS, (
+            row = dict(zip(EPISODE_COLUMNS, (
                 r.seed, INFO_NAMES.get(r.code, str(r.code)), r.steps, round(r.steps * dt, 4),
                 round(r.path_length, 4), r.discomfort_steps, int(r.swept_collision),
-                *(round(v, 4) for v in end)))))
+                *(round(v, 4) for v in end))))
+            if walls:
+                row["wall_collision"] = int(r.wall_collision)
+            per_episode.append(row)
     out["collision_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_COLLISION]
     out["timeout_seeds"] = [s for s, c in zip(order, code) if c == _core.INFO_TIMEOUT]
     out["seed_base"] = seed_base
@@ -294,7 +311,7 @@ def _ordered(result: dict) -> dict:
     """The SPEC section 5 keys first, in the table's order."""
     head = ["method", "episodes"]
     for k in ("success_rate", "collision_rate", "timeout_rate", "discomfort_rate", "nav_time",
-              "path_length", "swept_collision_rate", "swept_only_rate"):
+              "path_length", "swept_collision_rate", "swept_only_rate", "wall_collision_rate"):
         head += [k, f"{k}_se"]
     out = {k: result[k] for k in head if k in result}
     out.update({k: v for k, v in result.items() if k not in out})
@@ -366,7 +383,8 @@ def _main(argv: Sequence[str] | None) -> int:
     atomic_write_bytes(out, (json.dumps(result, indent=2) + "\n").encode())
     if episodes_csv is not None:
         text = io.StringIO()
-        w = csv.DictWriter(text, fieldnames=EPISODE_COLUMNS, lineterminator="\n")
+        columns = WALL_EPISODE_COLUMNS if cfg.env.has_walls() else EPISODE_COLUMNS
+        w = csv.DictWriter(text, fieldnames=columns, lineterminator="\n")
         w.writeheader()
         w.writerows(rows)
         episodes_csv.parent.mkdir(parents=True, exist_ok=True)

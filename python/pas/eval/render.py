@@ -11,9 +11,11 @@ Writes into ``--out``:
   the world view: the robot (yellow disk, velocity arrow), its goal (star), the humans coloured
   blue when detected in the current observation, magenta when seen within the last 1 s (4 steps),
   red when occluded (not seen for longer, or never), with their last positions fading behind
-  them; the laser field of view (the 3 m circle) and the laser returns. Beside it the current
-  observation grid O_t and ground-truth grid G_t of the frame (robot-centred, world-axis-aligned;
-  white free, grey unknown, black occupied) and, for VAE checkpoints, the decoded PaS estimate.
+  them; the laser field of view (the 3 m circle) and the laser returns; walls (static
+  obstacles, docs/walls.md) as grey polygons, the ones the laser hits in this frame darker.
+  Beside it the current observation grid O_t and ground-truth grid G_t of the frame
+  (robot-centred, world-axis-aligned; white free, grey unknown, black occupied) and, for VAE
+  checkpoints, the decoded PaS estimate.
 - ``seed<S>_trajectory.png``: the whole episode like the paper's figures: paths of the robot and
   every human, their disks every ``--traj-every`` steps fading from old to new, disk edges
   coloured by visibility at that time.
@@ -79,6 +81,9 @@ class EpisodeRecord:
     decoded: list = field(default_factory=list)    # (G, G) float estimates (VAE checkpoints)
     actions: list = field(default_factory=list)    # (2,) the policy's action at t = 0 .. T-1,
                                                    # before the env's limits
+    walls: list = field(default_factory=list)      # (K, 2) vertices of each static obstacle
+    walls_seen: list = field(default_factory=list)  # (W,) per frame: the laser hits the wall
+    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # the route's
     outcome: str = ""
 
     @property
@@ -119,7 +124,9 @@ def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
     s0 = env.env_state(0)
     rec = EpisodeRecord(seed=int(seed), method=cfg.method, time_step=cfg.env.scenario.time_step,
                         robot_radius=float(s0["robot_radius"]), fov_radius=g.fov_radius,
-                        grid_extent=g.size * g.resolution / 2, goal=np.asarray(s0["goal"]))
+                        grid_extent=g.size * g.resolution / 2, goal=np.asarray(s0["goal"]),
+                        walls=[np.asarray(w, np.float64) for w in s0["walls"]],
+                        waypoints=np.asarray(s0["waypoints"], np.float64).reshape(-1, 2))
 
     def add(state, o, decoded):
         rec.robot.append(np.asarray(state["robot_position"], np.float64))
@@ -128,6 +135,7 @@ def record_episode(cfg, policy, seed: int) -> EpisodeRecord:
         rec.humans.append(np.asarray(state["humans"], np.float64).copy())
         rec.status.append(_visibility(state))
         rec.returns.append(_returns(state, angle_min, inc, cfg.env.laser.range_max))
+        rec.walls_seen.append(np.asarray(state["walls_seen"], bool).copy())
         rec.obs.append(o["grid"][0, -1].copy())
         rec.gt.append(o["gt"][0, -1].copy())
         if decoded is not None:
@@ -173,11 +181,33 @@ def _value_rgb(values: np.ndarray) -> np.ndarray:
     return np.repeat(g[..., None], 3, axis=-1)
 
 
-def _world_limits(rec: EpisodeRecord, margin: float = 1.0) -> tuple[float, float, float, float]:
+def _world_limits(rec: EpisodeRecord, margin: float = 1.0,
+                  wall_reach: float = 8.0) -> tuple[float, float, float, float]:
     pts = np.concatenate([np.stack(rec.robot), rec.goal[None]])
     lo = np.minimum(pts.min(axis=0) - margin, -6.0)
     hi = np.maximum(pts.max(axis=0) + margin, 6.0)
+    if rec.walls:  # the walls too, up to wall_reach beyond the robot's path and goal
+        w = np.concatenate(rec.walls)
+        lo = np.minimum(lo, np.maximum(w.min(axis=0), pts.min(axis=0) - wall_reach))
+        hi = np.maximum(hi, np.minimum(w.max(axis=0), pts.max(axis=0) + wall_reach))
     return lo[0], hi[0], lo[1], hi[1]
+
+
+WALL_COLOR = "#9a9a9a"
+WALL_SEEN_COLOR = "#555555"
+
+
+def draw_walls(ax, walls: list, seen=None, animated: bool = False) -> list:
+    """The static obstacles as filled polygons (darker where `seen`); returns the patches."""
+    from matplotlib.patches import Polygon as PolygonPatch
+    patches = []
+    for k, w in enumerate(walls):
+        dark = seen is not None and k < len(seen) and seen[k]
+        patch = PolygonPatch(w, closed=True, fc=WALL_SEEN_COLOR if dark else WALL_COLOR,
+                             ec="k", lw=0.6, zorder=1, animated=animated)
+        ax.add_patch(patch)
+        patches.append(patch)
+    return patches
 
 
 def _grid_panel(ax, title: str, extent: float, robot_radius: float, fov_radius: float):
@@ -213,6 +243,7 @@ def render_animation(rec: EpisodeRecord, fps: float = 4.0, dpi: int = 80) -> lis
     ax.set_aspect("equal")
     ax.tick_params(labelsize=7)
     ax.plot(*rec.goal, marker="*", ms=14, color="tab:red", mec="k", zorder=5)
+    walls = draw_walls(ax, rec.walls, rec.walls_seen[0] if rec.walls_seen else None)
     fov = Circle((0, 0), rec.fov_radius, fill=False, ec="tab:green", lw=0.8, ls="--", zorder=1)
     ax.add_patch(fov)
     scan = ax.scatter(np.zeros(0), np.zeros(0), s=9, c="tab:orange", zorder=2, lw=0)
@@ -243,8 +274,8 @@ def render_animation(rec: EpisodeRecord, fps: float = 4.0, dpi: int = 80) -> lis
         overlays += over + list(gax.spines.values())  # frames drawn over the image
 
     # Blitting: the axes, ticks and legend are drawn once; each frame redraws only what moves.
-    animated = ([fov, scan] + [c for row in trails for c in row] + humans + [robot, arrow, title]
-                + ims + overlays)
+    animated = (walls + [fov, scan] + [c for row in trails for c in row] + humans
+                + [robot, arrow, title] + ims + overlays)
     for a in animated:
         a.set_animated(True)
     canvas = fig.canvas
@@ -258,6 +289,8 @@ def render_animation(rec: EpisodeRecord, fps: float = 4.0, dpi: int = 80) -> lis
         arrow.set_offsets([p])
         arrow.set_UVC([v[0]], [v[1]])
         scan.set_offsets(rec.returns[t] if len(rec.returns[t]) else np.zeros((0, 2)))
+        for k, patch in enumerate(walls):
+            patch.set_facecolor(WALL_SEEN_COLOR if rec.walls_seen[t][k] else WALL_COLOR)
         for k, c in enumerate(humans):
             x, y, _, _, r = rec.humans[t][k]
             c.center, c.radius = (x, y), r
@@ -301,6 +334,7 @@ def render_trajectory(rec: EpisodeRecord, path: Path, every: int = 8, dpi: int =
     robot = np.stack(rec.robot)
     humans = np.stack(rec.humans)  # (T + 1, H, 5)
     h = humans.shape[1]
+    draw_walls(ax, rec.walls)
     cmap = matplotlib.colormaps["jet"]
     colors = [cmap(k / max(h - 1, 1)) for k in range(h)]
     ax.plot(robot[:, 0], robot[:, 1], color="k", lw=1.2, zorder=3)

@@ -30,6 +30,7 @@ ROWS: tuple[tuple[str, str, float, int], ...] = (
     ("episodes", "episodes", 1, 0),
     ("success_rate", "success rate [%]", 100, 1),
     ("collision_rate", "collision rate [%]", 100, 1),
+    ("wall_collision_rate", "  of them with a wall [%]", 100, 1),
     ("timeout_rate", "timeout rate [%]", 100, 1),
     ("discomfort_rate", "discomfort rate [%]", 100, 2),
     ("nav_time", "navigation time [s]", 1, 2),

@@ -21,9 +21,15 @@ Reward:
 Episode end:
     terminated on success (robot-goal distance < robot radius) or collision (surface gap < 0);
     truncated after 200 steps (50 s).
-Info: ``code`` (INFO_* of ``pas._core``), ``min_dist`` [m], ``swept`` (overlap during the step);
-at episode ends ``final_obs`` and ``episode`` totals (vector env: SAME_STEP autoreset, masks
-``_final_obs`` and ``_episode``).
+Info: ``code`` (INFO_* of ``pas._core``), ``min_dist`` [m], ``swept`` (overlap during the step),
+``wall_collision`` (the step's collision was with a wall); at episode ends ``final_obs`` and
+``episode`` totals (vector env: SAME_STEP autoreset, masks ``_final_obs`` and ``_episode``).
+
+Walls (``env.scenario.layout`` corridor or corner, or ``env.scenario.obstacles``; docs/walls.md):
+static obstacles stop the laser, occlude people and free space behind them, and are occupied in
+G_t (cells whose centre is inside) and in O_t (the cells of the laser's returns on them within
+the 3 m view); a robot that touches one collides (-5, code collision, ``wall_collision``).
+``env_state`` holds the episode's ``walls`` and the route's ``waypoints``.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from pas import _core
-from pas.config import EnvConfig, config_from_dict, config_to_dict
+from pas.config import ConfigError, EnvConfig, config_from_dict, config_to_dict
 
 __all__ = ["CrowdVectorEnv", "CrowdNavEnv", "grid_values", "make_buffers", "TURTLEBOT_OVERRIDES"]
 
@@ -135,8 +141,14 @@ class CrowdVectorEnv(VectorEnv):
                  autoreset_mode: AutoresetMode = AutoresetMode.SAME_STEP):
         self.config = _resolve(config)
         threads = self.config.num_threads if num_threads is None else num_threads
-        self.core = _core.BatchEnv(int(num_envs), core_params(self.config), int(seed_base),
-                                   int(threads))
+        try:
+            self.core = _core.BatchEnv(int(num_envs), core_params(self.config), int(seed_base),
+                                       int(threads))
+        except ValueError as e:  # the core's checks (e.g. of the walls), with the key path
+            text = str(e)
+            sections = ("scenario.", "laser.", "grid.", "detector.")
+            raise ConfigError(f"env.{text}" if text.startswith(sections) else f"env: {text}") \
+                from None
         self.num_envs = int(num_envs)
         self.buffers = make_buffers(self.num_envs, self.config)
         self.core.set_buffers(self.buffers, self.config.grid_dtype)
@@ -176,7 +188,8 @@ class CrowdVectorEnv(VectorEnv):
         term = b["terminated"].astype(bool)
         trunc = b["truncated"].astype(bool)
         info: dict[str, Any] = {"code": b["info"].copy(), "min_dist": b["min_dist"].copy(),
-                                "swept": b["swept"].astype(bool)}
+                                "swept": b["swept"].astype(bool),
+                                "wall_collision": b["wall_collision"].astype(bool)}
         done = term | trunc
         if done.any():
             if self.core.autoreset:
@@ -230,7 +243,8 @@ class CrowdNavEnv(gymnasium.Env):
         a = np.asarray(action, dtype=np.float32).reshape(1, 2)
         obs, rew, term, trunc, info = self._vec.step(a)
         out_info = {"code": int(info["code"][0]), "min_dist": float(info["min_dist"][0]),
-                    "swept": bool(info["swept"][0])}
+                    "swept": bool(info["swept"][0]),
+                    "wall_collision": bool(info["wall_collision"][0])}
         if term[0] or trunc[0]:
             obs = info["final_obs"]
             out_info["episode"] = {k: v[0].item() for k, v in info["episode"].items()}
