@@ -111,6 +111,8 @@ def test_malformed_scenarios_are_refused_at_load(overrides, message):
      r"env.scenario.obstacles\[1\] of layout 'open': edge 0 \(vertices 0-1\) and edge 2 "
      r"\(vertices 2-3\) cross or touch: the polygon must be simple"),
     (["env.scenario.obstacles=[[[1,0],[2,0],[2,0],[1,1]]]"], r"vertex 2 repeats vertex 1"),
+    (["env.scenario.obstacles=[[[1,0],[2e4,0],[1,1]]]"],
+     r"obstacles\[0\] of layout 'open': vertex 1 is more than 10 km from the origin"),
     (["env.scenario.obstacles=[[[-0.3,-0.3],[0.3,-0.3],[0.3,0.3],[-0.3,0.3]]]"],
      r"env.scenario.obstacles\[0\] of layout 'open': the robot's goal \(0, 0\) is inside a wall"),
     (["env.scenario.obstacles=[[[-3,-3],[3,-3],[3,-2.5],[-3,-2.5]],[[2.5,-2.5],[3,-2.5],[3,2.5],"
@@ -206,3 +208,23 @@ def test_scenario_command_draws_a_look_at_the_layout(tmp_path):
                 str(tmp_path / "x.png"))
     assert r.returncode == 1 and "run clockwise" in r.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.parametrize("scenario", ["corridor", "corner"])
+@pytest.mark.parametrize("method", ["gt-orca", "obs-orca"])
+def test_the_committed_wall_baselines_replay_exactly(scenario, method, tmp_path):
+    """The first 40 test seeds of docs/results/walls give the committed outcome and length."""
+    from pathlib import Path
+    stem = Path(__file__).resolve().parents[1] / "docs" / "results" / "walls" / \
+        f"{scenario}_{method.replace('-', '_')}"
+    with open(f"{stem}_episodes.csv") as fh:
+        committed = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
+                     for r in csv.DictReader(fh)}
+    r = run_cli("pas.evaluate", "--method", method, "--config", f"configs/{scenario}.yaml",
+                "--episodes", "40", "--num-envs", "8", "--no-is", "--quiet",
+                "--out", str(tmp_path / "r.json"), "--episodes-csv", str(tmp_path / "e.csv"))
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "e.csv") as fh:
+        rows = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
+                for r in csv.DictReader(fh)}
+    assert rows == {s: committed[s] for s in range(1000, 1040)}

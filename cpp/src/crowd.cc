@@ -337,6 +337,37 @@ double CrowdEnv::min_gap() const {
   return best;
 }
 
+void CrowdEnv::move_humans(const Vec2& seen_velocity) {
+  const ScenarioParams& s = params_.scenario;
+  const int nh = num_humans();
+  for (int h = 0; h < nh; ++h) {
+    prev_human_[h] = humans_[h].center;
+    Vec2 target = human_goal_[h];
+    if (!waypoints_.empty()) {
+      const double orca_radius = humans_[h].radius + s.orca_radius_pad + s.orca_safety_space;
+      target = route_target(humans_[h].center, human_goal_[h], human_via_[h], orca_radius,
+                            human_route_[h]);
+    }
+    Vec2 pref = target - humans_[h].center;
+    const double d = pref.norm();
+    // Full speed towards a waypoint; towards the goal the raw vector inside 1 m.
+    if (d > 1.0 || (d > 0.0 && target != human_goal_[h])) pref /= d;
+    crowd_->set_agent_pref_velocity(h, to_orca(pref));
+  }
+  // The robot, when seen, is an agent that keeps its velocity (its own ORCA result is
+  // discarded: the policy moves it).
+  if (robot_seen_) {
+    crowd_->set_agent_position(nh, to_orca(robot_pos_));
+    crowd_->set_agent_velocity(nh, to_orca(seen_velocity));
+    crowd_->set_agent_pref_velocity(nh, to_orca(seen_velocity));
+  }
+  if (nh > 0) crowd_->do_step();
+  for (int h = 0; h < nh; ++h) {
+    humans_[h].center = from_orca(crowd_->agent_position(h));
+    human_vel_[h] = from_orca(crowd_->agent_velocity(h));
+  }
+}
+
 StepResult CrowdEnv::step(double a0, double a1) {
   const ScenarioParams& s = params_.scenario;
   const double dt = s.time_step;
@@ -360,34 +391,10 @@ StepResult CrowdEnv::step(double a0, double a1) {
     unicycle_omega_ = dtheta / dt;
   }
 
-  // 2. Humans: one ORCA step among themselves; the robot takes part as an agent that keeps its
-  // velocity when they see it (its own ORCA result is discarded: the policy moves it).
+  // 2. Humans: one ORCA step among themselves (and the robot when they see it).
   const int nh = num_humans();
-  std::vector<Vec2>& prev_human = prev_human_;
-  for (int h = 0; h < nh; ++h) {
-    prev_human[h] = humans_[h].center;
-    Vec2 target = human_goal_[h];
-    if (!waypoints_.empty()) {
-      const double orca_radius = humans_[h].radius + s.orca_radius_pad + s.orca_safety_space;
-      target = route_target(humans_[h].center, human_goal_[h], human_via_[h], orca_radius,
-                            human_route_[h]);
-    }
-    Vec2 pref = target - humans_[h].center;
-    const double d = pref.norm();
-    // Full speed towards a waypoint; towards the goal the raw vector inside 1 m.
-    if (d > 1.0 || (d > 0.0 && target != human_goal_[h])) pref /= d;
-    crowd_->set_agent_pref_velocity(h, to_orca(pref));
-  }
-  if (robot_seen_) {
-    crowd_->set_agent_position(nh, to_orca(robot_pos_));
-    crowd_->set_agent_velocity(nh, to_orca(seen_velocity));
-    crowd_->set_agent_pref_velocity(nh, to_orca(seen_velocity));
-  }
-  if (nh > 0) crowd_->do_step();
-  for (int h = 0; h < nh; ++h) {
-    humans_[h].center = from_orca(crowd_->agent_position(h));
-    human_vel_[h] = from_orca(crowd_->agent_velocity(h));
-  }
+  const std::vector<Vec2>& prev_human = prev_human_;
+  move_humans(seen_velocity);
 
   // 3. Move the robot.
   const Vec2 prev_robot = robot_pos_;

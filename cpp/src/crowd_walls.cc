@@ -19,6 +19,7 @@ constexpr int kMaxTrials = 100;       // draws per human goal, as the open scena
 constexpr int kMaxRestarts = 1000;    // whole-crowd restarts
 constexpr int kMaxRobotTrials = 1000; // robot goals, then starts per goal
 constexpr int kMaxObstacleVertices = 10000;  // every edge must have a laser segment id
+constexpr double kMaxObstacleCoordinate = 1e4;  // [m]: a scene of at most 20 km
 constexpr double kReachMargin = 1.0;  // the reachability map extends this beyond the scene [m]
 
 const char* layout_name(Layout l) { return kLayoutNames[static_cast<int>(l)]; }
@@ -124,8 +125,13 @@ void ScenarioParams::validate_walls() const {
             "> 2 (max(robot_radius, human_radius_max) + spawn_gap)", corner_arm_width);
   std::size_t vertices = 0;
   for (std::size_t k = 0; k < obstacles.size(); ++k) {
-    check_polygon(obstacles[k], "scenario.obstacles[" + std::to_string(k) + "] of layout '" +
-                                    layout_name(layout) + "'");
+    const std::string name = "scenario.obstacles[" + std::to_string(k) + "] of layout '" +
+                             layout_name(layout) + "'";
+    check_polygon(obstacles[k], name);
+    for (std::size_t i = 0; i < obstacles[k].size(); ++i)
+      if (obstacles[k][i].cwiseAbs().maxCoeff() > kMaxObstacleCoordinate)
+        throw std::invalid_argument(name + ": vertex " + std::to_string(i) +
+                                    " is more than 10 km from the origin");
     vertices += obstacles[k].size();
   }
   require(vertices <= kMaxObstacleVertices, "scenario.obstacles: vertices in all",

@@ -343,6 +343,9 @@ class CrowdEnv {
   void spawn_humans();
   bool clear_of_others(int self, const Vec2& p, double r) const;
   void renew_goal(int h);
+  // One ORCA step of the humans towards their goals (or the route's next point), the robot
+  // among them when they see it (at its position with `seen_velocity`); keeps prev_human_.
+  void move_humans(const Vec2& seen_velocity);
   void observe();  // laser, detection, grids, stacks
   // Walls in the newest frames: G_t's static occupancy, O_t's seen wall cells.
   void observe_walls(std::uint8_t* obs, std::uint8_t* gt);
