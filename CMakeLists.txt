@@ -82,7 +82,7 @@ endif()
 # ---- the package's data: presets, message definitions, launch files, shipped policies ---------
 # pas.resources finds them in pas/share: the wheel installs copies there; a plain CMake build
 # links the clone's folders into python/pas/share, so that PYTHONPATH=python works the same way.
-set(PAS_SHIPPED_POLICIES pas_vae pas_vae_quick pas_vae_turtlebot)
+set(PAS_SHIPPED_POLICIES pas_vae pas_vae_quick pas_vae_turtlebot pas_vae_robust)
 if(SKBUILD)
   install(DIRECTORY configs/ DESTINATION pas/share/configs FILES_MATCHING PATTERN "*.yaml")
   install(DIRECTORY msgs/ DESTINATION pas/share/msgs FILES_MATCHING PATTERN "*.lcm")
@@ -92,7 +92,8 @@ if(SKBUILD)
     install(DIRECTORY docs/results/${policy}/ DESTINATION pas/share/docs/results/${policy}
             FILES_MATCHING PATTERN "*.pt" PATTERN "*.yaml" PATTERN "*.json" PATTERN "*.ts"
             PATTERN "*.sha256" PATTERN "README.md" PATTERN "episode" EXCLUDE
-            PATTERN "other_seeds" EXCLUDE)
+            PATTERN "other_seeds" EXCLUDE PATTERN "seed_*" EXCLUDE
+            PATTERN "trial_*" EXCLUDE)
   endforeach()
 elseif(PAS_BUILD_PYTHON)
   set(_pas_share ${CMAKE_CURRENT_SOURCE_DIR}/python/pas/share)

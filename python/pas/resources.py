@@ -2,8 +2,8 @@
 
 pas ships its presets (``configs/``), the LCM message definitions (``msgs/``), the driver's
 launch files and parameters (``launch/``) and the shipped policies (``docs/results/pas_vae``,
-``pas_vae_quick``, ``pas_vae_turtlebot``) as package data, in the folder ``pas/share`` of the
-installed package; a source build (``scripts/test.sh``) links the clone's folders there, so both
+``pas_vae_quick``, ``pas_vae_turtlebot``, ``pas_vae_robust``) as package data, in the folder
+``pas/share`` of the installed package; a source build (``scripts/test.sh``) links the clone's folders there, so both
 work the same way.
 
 A relative path that a command is given, such as ``configs/quick.yaml``, is looked up
