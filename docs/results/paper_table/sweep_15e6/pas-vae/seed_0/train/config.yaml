@@ -6,6 +6,7 @@ env:
     time_step: 0.25
     max_steps: 200
     num_humans: 6
+    robot_visible: 0.0
     human_radius_min: 0.3
     human_radius_max: 0.4
     human_speed_min: 0.5
@@ -33,6 +34,15 @@ env:
     progress_factor: 2.0
     spin_penalty: 0.0
     back_penalty: 0.0
+    layout: open
+    corridor_width: 3.0
+    corridor_length: 12.0
+    corner_arm_width: 2.5
+    corner_arm_length: 6.0
+    wall_thickness: 0.2
+    layout_angle: 0.0
+    layout_mirror: 0.0
+    obstacles: []
   laser:
     num_beams: 1440
     fov: 6.283185307179586
@@ -78,6 +88,7 @@ model:
   - 128
   - 32
   action_dist: gaussian
+  state_frame: world
   rl_features: false
 ppo:
   num_envs: 32
@@ -105,6 +116,9 @@ ppo:
   anneal_lr: true
   anneal_knee_frac: 0.75
   anneal_knee_lr: 3.0e-05
+  imitation: ''
+  imitation_coef: 1.0
+  imitation_frac: 0.5
 pretrain:
   train_episodes: 1000
   val_episodes: 100
@@ -120,6 +134,7 @@ pretrain:
   weight_decay: 1.0e-05
   kl_coef: 0.00025
   driver: gt-orca
+  init: ''
 eval:
   episodes: 500
   seed_base: 1000
