@@ -22,10 +22,11 @@ import contextlib
 import numpy as np
 import torch
 
-from pas.config import Config, config_to_dict
+from pas.config import Config
 from pas.learn.ppo.storage import RolloutStorage, grid_to_float, to_device
 from pas.learn.models import input_channels
 from pas.sim.envs import CrowdVectorEnv
+from pas.sim.orca_policy import OrcaPolicy
 
 __all__ = ["RolloutCollector", "RECENT_EPISODES"]
 
@@ -45,10 +46,8 @@ class RolloutCollector:
         self.seed_base = cfg.train.train_seed_base
         self.timer = timer
         # ppo.imitation: the teacher robot whose action in each state is stored beside the
-        # policy's (pas.sim.orca_policy's gt-orca / obs-orca)
-        self.teacher = None
-        if cfg.ppo.imitation:
-            self.teacher = (cfg.ppo.imitation == "gt-orca", config_to_dict(cfg.robot_orca))
+        # policy's (the gt-orca / obs-orca baseline)
+        self.teacher = OrcaPolicy(cfg.ppo.imitation, cfg) if cfg.ppo.imitation else None
         # the frozen GT-VAE's PaS target of every G_t computed as it is stored (the actor thread
         # of async collection) instead of in compute_advantages
         self.targets_while_acting = False
@@ -124,7 +123,7 @@ class RolloutCollector:
         """The teacher's action in the envs' current states, as the distribution's sample."""
         if self.teacher is None:
             raise ValueError("the storage keeps a teacher's actions but ppo.imitation is ''")
-        a = to_device(self.envs.orca_actions(*self.teacher), self.device, torch.float32)
+        a = to_device(self.teacher.act(self.envs, self.obs, None), self.device, torch.float32)
         squash = model.action_squash
         return a if squash is None else squash.preimage(a, state)
 

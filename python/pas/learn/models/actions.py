@@ -75,16 +75,13 @@ class LimitSquash(nn.Module):
 
     def forward(self, u: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         if self.holonomic:
-            r = torch.linalg.vector_norm(u, dim=-1, keepdim=True)
-            # tanh(r) / r -> 1 as r -> 0: the map is smooth through u = 0
-            scale = torch.where(r > _EPS, torch.tanh(r) / r.clamp_min(_EPS), 1.0 - r * r / 3.0)
             v = state[:, 2:4]
             if not self.command:
-                return v + self.max_dv * scale * u
-            dv = self.max_speed * scale * u - v
+                return v + self.max_dv * self.unit(u)
+            dv = self.max_speed * self.unit(u) - v
             n = torch.linalg.vector_norm(dv, dim=-1, keepdim=True)
             return v + dv * torch.clamp(self.max_dv / n.clamp_min(_EPS), max=1.0)
-        c = self.limits.to(u.dtype) * torch.tanh(u)
+        c = self.limits.to(u.dtype) * self.unit(u)
         if not self.command:
             return c
         dv = torch.clamp(c[:, 0:1] - state[:, 5:6], -self.max_dv, self.max_dv)
@@ -111,6 +108,7 @@ class LimitSquash(nn.Module):
         if not self.holonomic:
             return torch.tanh(u)
         r = torch.linalg.vector_norm(u, dim=-1, keepdim=True)
+        # tanh(r) / r -> 1 as r -> 0: the map is smooth through u = 0
         return torch.where(r > _EPS, torch.tanh(r) / r.clamp_min(_EPS), 1.0 - r * r / 3.0) * u
 
     def log_det(self, u: torch.Tensor) -> torch.Tensor:
