@@ -39,6 +39,13 @@ model: ""                               # TorchScript policy file written by pyt
 # ---- people -------------------------------------------------------------------------------------
 person_radius: 0.3                      # disk painted per detection [m] (Turtlebot humans: 0.3)
 builtin_detector: true                  # laser-cluster detector when no fresh PoseArray arrives
+static_returns: true                    # the scan's other returns within grid_fov_radius painted
+                                        # occupied, as the simulator paints its wall returns
+                                        # (docs/walls.md, "On the robot"): walls, furniture, and
+                                        # people the detector missed; false: people only
+person_return_margin: 0.1               # a return within person_radius + this of a detection is
+                                        # that person's, not static [m] (detector error, bodies
+                                        # wider than person_radius)
 detections_timeout: 1.0                 # PoseArray older than this is ignored [s]
 detections_wait: 0.15                   # a due scan waits this long for its PoseArray [s]
 detector_max_range: 3.5                 # cluster detector: ignore returns beyond [m]

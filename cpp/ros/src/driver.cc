@@ -129,6 +129,8 @@ DriverParams DriverParams::read(const Source& src) {
   }
   src.get("person_radius", p.person_radius);
   src.get("builtin_detector", p.builtin_detector);
+  src.get("static_returns", p.static_returns);
+  src.get("person_return_margin", p.person_return_margin);
   src.get("detections_timeout", p.detections_timeout);
   src.get("detections_wait", p.detections_wait);
   src.get("detector_max_range", p.detector.max_range);
@@ -168,6 +170,9 @@ void DriverParams::validate() const {
   detector.validate();
   gate.validate();
   req(std::isfinite(person_radius) && person_radius > 0, "person_radius > 0");
+  req(std::isfinite(person_return_margin) && person_return_margin >= 0 &&
+          person_return_margin <= 1.0,
+      "person_return_margin in [0, 1] m");
   req(std::isfinite(publish_rate) && publish_rate >= 10 && publish_rate <= 1000,
       "publish_rate in [10, 1000] Hz");
   req(gate.command_timeout + 1.0 / publish_rate <= 0.25 + 1e-9,

@@ -31,6 +31,7 @@ ObservationStream::ObservationStream(const DriverParams& p, tf2::BufferCore& tf,
       hooks_(std::move(hooks)),
       stack_(p.grid, p.laser, p.grid_frames),
       beams_(p.laser.num_beams),
+      static_ids_(p.laser.num_beams),
       stack_buf_(static_cast<std::size_t>(p.grid_frames) * p.grid.num_cells()) {}
 
 std::optional<ObservationStream::Pose2> ObservationStream::lookup(const std::string& frame,
@@ -258,7 +259,13 @@ void ObservationStream::send_observation(const sensor_msgs::LaserScan& scan, con
       people.push_back({pas::Vec2(laser.x + c * q.x() - s * q.y(), laser.y + s * q.x() + c * q.y()),
                         p_.person_radius});
   }
-  stack_.push(pas::Vec2(base.x, base.y), laser.yaw, beams_.data(), people);
+  // Every other return is static occupancy (walls, furniture, a person the detector missed):
+  // classified where the laser is, painted by the core's rule on the grid centred on base_link.
+  if (p_.static_returns)
+    static_returns(p_.laser, pas::Vec2(laser.x, laser.y), laser.yaw, beams_.data(), people,
+                   p_.person_return_margin, static_ids_.data());
+  stack_.push(pas::Vec2(base.x, base.y), laser.yaw, beams_.data(), people,
+              p_.static_returns ? static_ids_.data() : nullptr);
   stack_.copy_stack(stack_buf_.data());
 
   // Robot state: odometry twist (base_link) rotated into the map frame.

@@ -66,6 +66,29 @@ void resample_scan(const ScanData& s, const pas::LaserParams& out_params, double
   }
 }
 
+void static_returns(const pas::LaserParams& layout, const pas::Vec2& laser, double laser_heading,
+                    const float* ranges, const std::vector<pas::Circle>& people, double margin,
+                    std::int16_t* out) {
+  const int nb = layout.num_beams;
+  const double a0 = layout.angle_min(), inc = layout.angle_increment();
+  for (int k = 0; k < nb; ++k) {
+    const float r = ranges[k];
+    out[k] = -1;
+    if (!(r > 0.0f) || !std::isfinite(r)) continue;  // no return (NaN fails the first test)
+    const double a = laser_heading + a0 + k * inc;
+    const pas::Vec2 end = laser + static_cast<double>(r) * pas::Vec2(std::cos(a), std::sin(a));
+    bool person = false;
+    for (const pas::Circle& c : people) {
+      const double grown = c.radius + margin;
+      if ((end - c.center).squaredNorm() < grown * grown) {
+        person = true;
+        break;
+      }
+    }
+    if (!person) out[k] = 0;
+  }
+}
+
 ObservationStack::ObservationStack(const pas::GridParams& grid, const pas::LaserParams& laser,
                                    int num_frames)
     : builder_(grid, laser), frames_(num_frames) {
@@ -80,12 +103,15 @@ void ObservationStack::reset() {
 }
 
 void ObservationStack::push(const pas::Vec2& robot, double laser_heading, const float* ranges,
-                            const std::vector<pas::Circle>& people) {
+                            const std::vector<pas::Circle>& people,
+                            const std::int16_t* static_ids) {
   const std::size_t cells = builder_.params().num_cells();
   head_ = (head_ + 1) % frames_;
   std::uint8_t* frame = &ring_[head_ * cells];
   builder_.observation_from_scan(robot, laser_heading, ranges, people.data(),
                                  static_cast<int>(people.size()), frame);
+  if (static_ids)
+    builder_.paint_returns(robot, laser_heading, ranges, static_ids, pas::kOccupied, frame);
   if (count_ == 0)  // pad the stack with the first frame
     for (int k = 0; k < frames_; ++k)
       if (k != head_) std::memcpy(&ring_[k * cells], frame, cells);

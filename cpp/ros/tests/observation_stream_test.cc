@@ -1,7 +1,8 @@
 // ObservationStream pairs a scan with the detections of its stamp: a due scan waits up to
 // detections_wait for a PoseArray as new as itself (DR-SPAAM answers a scan tens of ms later),
 // so the people painted into O_t are those of the scan, not of the one before (unit tests on
-// constructed messages: one robot at the origin, no laser returns, one person per PoseArray).
+// constructed messages: one robot at the origin, no laser returns, one person per PoseArray);
+// the scan's static returns painted or not (static_returns).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -59,6 +60,18 @@ sensor_msgs::LaserScan::ConstPtr empty_scan(double stamp, int beams) {
   return s;
 }
 
+// A wall across x = 2 ahead of the robot (beams within 0.2 rad of +x) and the near side of a
+// person at (0, 1) (beams within 0.25 rad of +y, 0.65 m: within person_radius + margin of them).
+sensor_msgs::LaserScan::ConstPtr wall_and_person_scan(double stamp, int beams) {
+  sensor_msgs::LaserScan::Ptr s(new sensor_msgs::LaserScan(*empty_scan(stamp, beams)));
+  for (int k = 0; k < beams; ++k) {
+    const double a = s->angle_min + k * s->angle_increment;
+    if (std::abs(a) < 0.2) s->ranges[k] = static_cast<float>(2.0 / std::cos(a));
+    if (std::abs(a - M_PI / 2) < 0.25) s->ranges[k] = 0.65f;
+  }
+  return s;
+}
+
 // A stream with a goal, TF and odometry up to kT0 + 1 s; records each observation's O_t.
 struct World {
   DriverParams p;
@@ -67,8 +80,9 @@ struct World {
   std::vector<double> sent_at;
   std::unique_ptr<ObservationStream> stream;
 
-  explicit World(double detections_wait) {
+  explicit World(double detections_wait, bool static_returns = true) {
     p.detections_wait = detections_wait;
+    p.static_returns = static_returns;
     ObservationStream::Hooks hooks;
     hooks.observation = [this](const ObservationStream::Observation& ob,
                                const ObservationStream::Now& now) {
@@ -155,6 +169,45 @@ TEST(ObservationStreamTest, DetectionsBeforeTheScanSendItAtOnce) {
   ASSERT_EQ(w.grids.size(), 1u);
   EXPECT_NEAR(w.sent_at[0], 0.01, 1e-9);
   EXPECT_TRUE(w.occupied_near(0, -1.0, 0.0));
+}
+
+// The scan's returns off every detection are static occupancy, as the core paints its walls'
+// returns; static_returns false keeps people only. The person's own returns are never static.
+TEST(ObservationStreamTest, StaticReturnsPaintTheWallNotThePerson) {
+  World on(0.15), off(0.15, false);
+  for (World* w : {&on, &off}) {
+    w->stream->on_detections(person_at(0.0, 1.0, kT0 + 0.1), World::at(0.0));
+    w->stream->on_scan(wall_and_person_scan(kT0 + 0.1, w->p.laser.num_beams), World::at(0.01));
+    ASSERT_EQ(w->grids.size(), 1u);
+    EXPECT_TRUE(w->occupied_near(0, 0.0, 1.0));
+  }
+  EXPECT_TRUE(on.occupied_near(0, 2.0, 0.0));
+  EXPECT_TRUE(on.occupied_near(0, 2.0, 0.3));
+  EXPECT_FALSE(off.occupied_near(0, 2.0, 0.0));
+  // The grids differ only on the wall's face: not at the person's returns.
+  const int n = on.p.grid.size;
+  const double res = on.p.grid.resolution, half = n * res / 2;
+  int differ = 0;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      if (on.grids[0][r * n + c] == off.grids[0][r * n + c]) continue;
+      ++differ;
+      const double x = -half + (c + 0.5) * res, y = -half + (r + 0.5) * res;
+      EXPECT_EQ(on.grids[0][r * n + c], pas::kOccupied);
+      EXPECT_NEAR(x, 2.05, 0.06) << "cell (" << x << ", " << y << ")";
+      EXPECT_LT(std::abs(y), 0.5);
+    }
+  EXPECT_GE(differ, 3);
+}
+
+TEST(ObservationStreamTest, PersonReturnMarginMustBeSmall) {
+  DriverParams p;
+  p.person_return_margin = -0.1;
+  EXPECT_THROW(p.validate(), std::invalid_argument);
+  p.person_return_margin = std::nan("");
+  EXPECT_THROW(p.validate(), std::invalid_argument);
+  p.person_return_margin = 0.0;
+  EXPECT_NO_THROW(p.validate());
 }
 
 TEST(ObservationStreamTest, DetectionsWaitMustBeShorterThanTheTimeStep) {

@@ -60,6 +60,11 @@ struct DriverParams {
   pas::LaserParams laser;           // the grid builder's beam layout
   double person_radius = 0.35;      // disk painted per PoseArray detection [m]
   bool builtin_detector = true;     // cluster detector when no PoseArray is fresh
+  // The scan's other returns within the grid's reach painted occupied, as the simulator paints
+  // its laser's wall returns (docs/walls.md, "On the robot"): a return is a person's when it
+  // lies within person_radius + person_return_margin of a detection, else static.
+  bool static_returns = true;
+  double person_return_margin = 0.1;  // [m]
   double detections_timeout = 1.0;  // a PoseArray older than this is not used [s]
   // While the detector publishes, a due scan waits this long [s] for the PoseArray of its stamp
   // (DR-SPAAM answers a scan tens of ms after it), then the newest is used; < time_step.

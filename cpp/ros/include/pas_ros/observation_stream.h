@@ -126,6 +126,7 @@ class ObservationStream {
   Hooks hooks_;
   ObservationStack stack_;
   std::vector<float> beams_;
+  std::vector<std::int16_t> static_ids_;  // per builder beam: >= 0 a static return
   std::vector<std::uint8_t> stack_buf_;
   pas_lcm::observation_t obs_;
   std::int64_t obs_seq_ = 0, episode_id_ = 0;

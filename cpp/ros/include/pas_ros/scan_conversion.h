@@ -35,6 +35,20 @@ std::string check_scan(const ScanData& s, double angle_max);
 void resample_scan(const ScanData& s, const pas::LaserParams& out_params, double sensor_offset,
                    float* out);
 
+// Which of the resampled beams (builder layout) are static returns, as the simulator's laser
+// segment ids say of its own beams: out[k] = 0 when beam k has a finite reading > 0 whose end
+// point lies outside every person disk grown by `margin`, else -1 (no return, or a person's).
+// The simulator knows which surface a beam hit; the robot only has the detections, so a return
+// within person_radius + margin of a detection is that person's (margin for the detector's
+// position error and a body wider than person_radius), and every other return is static: a wall,
+// furniture, or a person the detector missed. A reading of 0 (-inf in REP-117: something nearer
+// than range_min) is none: it says something is there, not where. `laser` is the sensor's pose in
+// the people's frame (x, y, heading of its x axis); `layout` the builder's beams. Which returns
+// are near enough to be painted is GridBuilder::paint_returns' rule (fov_radius, range_max).
+void static_returns(const pas::LaserParams& layout, const pas::Vec2& laser, double laser_heading,
+                    const float* ranges, const std::vector<pas::Circle>& people, double margin,
+                    std::int16_t* out);
+
 // The stack of the last num_frames observation grids O_t, oldest first, each centred on the
 // robot position of its own time, padded with the first frame after reset().
 class ObservationStack {
@@ -43,9 +57,12 @@ class ObservationStack {
 
   void reset();  // new episode: the next frame fills the whole stack
   // Builds O_t from resampled ranges (builder layout), the robot position and laser heading in
-  // the map frame, and person disks in the map frame; pushes it.
+  // the map frame, and person disks in the map frame; pushes it. static_ids (optional, one per
+  // builder beam, static_returns()): the beams >= 0 paint their end points occupied, as the core
+  // env paints its laser's wall returns (GridBuilder::paint_returns after observation_from_scan,
+  // CrowdEnv::observe_walls).
   void push(const pas::Vec2& robot, double laser_heading, const float* ranges,
-            const std::vector<pas::Circle>& people);
+            const std::vector<pas::Circle>& people, const std::int16_t* static_ids = nullptr);
 
   int num_frames() const { return frames_; }
   int rows() const { return builder_.params().size; }
