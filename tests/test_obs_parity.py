@@ -31,6 +31,25 @@ frames reversed, with unknown instead of first-frame padding, with state compone
 other units, and for the unicycle with the heading negated, offset, a turn off (not wrapped), in
 degrees or one step old, v and omega swapped, omega per step or in degrees per second and the
 velocity left in base_link, and require each to be caught.
+
+Walls (docs/walls.md): the same comparison on the corridor and the corner (configs/corridor.yaml,
+configs/corner.yaml, each for both robots). The core paints the cell of every laser return on a
+wall within the grid's reach occupied (GridBuilder::paint_returns with the laser's segment ids);
+the driver knows no walls: it paints every return that lies outside each detection's disk grown
+by person_return_margin (launch/driver_params.yaml), with the same function. The two
+classifications agree by construction where
+  1. every human the laser hits within reach is detected: the core's perfect detector (env.detector
+     all zero) reports exactly the humans with a return within reach (CrowdEnv::observe), and the
+     world gives the driver those detections;
+  2. a human's returns lie on its own circle, whose radius is person_radius here (above), inside
+     the grown disk;
+  3. no wall return lies within person_radius + person_return_margin of a detected human: a
+     person that close to a wall has the wall's returns there given to them by the driver and
+     painted by the core (docs/walls.md, "On the robot"). The seeds are ones where no step comes
+     that close; ``agreement`` checks 1 and 3 on every step and the test requires it, so that a
+     mismatch is the driver's and never the scene's.
+The negative control: the corridor played to a driver with ``static_returns`` false must differ
+from the core, and only where the core painted a wall's return.
 """
 
 from __future__ import annotations
@@ -101,16 +120,56 @@ VARIANTS = {
     "unicycle": Variant("unicycle", 1052, TURTLEBOT["env"], TURTLEBOT["robot_orca"],
                         ("_kinematics:=unicycle",), (IVX, IVY, IHEADING, IV)),
 }
+PARAMS = yaml.safe_load(DRIVER_PARAMS.read_text())
+MARGIN = PARAMS["person_return_margin"]  # the driver's, as the launch files load it
+
+
+def wall_variant(layout: str, base: Variant, seed: int, driver=()) -> Variant:
+    """``base``'s robot in the layout's preset (configs/<layout>.yaml's scenario over base's)."""
+    scenario = yaml.safe_load((ROOT / "configs" / f"{layout}.yaml").read_text())["env"]["scenario"]
+    env = dict(base.env, scenario={**base.env["scenario"], **scenario})
+    return Variant(base.kinematics, seed, env, base.robot_orca, base.driver + tuple(driver),
+                   base.rounded)
+
+
+# Eight steps of each with people detected on every step and walls in view on all of them; the
+# nearest wall return to a detected human lies 0.49 to 0.74 m beyond its radius (agreement()).
+WALL_VARIANTS = {f"{layout}-{kin}": wall_variant(layout, VARIANTS[kin], 1000)
+                 for layout in ("corridor", "corner") for kin in ("holonomic", "unicycle")}
+STATIC_OFF = wall_variant("corridor", VARIANTS["holonomic"], 1000, ("_static_returns:=false",))
+
+
+def agreement(st: dict, config, person_radius: float) -> dict:
+    """Of one step: the returns within reach on a human's circle and the others (the walls'),
+    the humans hit but not detected (condition 1 of the module docstring), and the wall returns
+    within person_radius + MARGIN of a detected human (condition 3)."""
+    (x, y), th = st["robot_position"], st["robot_heading"]
+    r = st["scan"].astype(np.float64)
+    n = config.laser.num_beams
+    a = th - np.pi + np.arange(n) * (2 * np.pi / n)
+    seen = (r > 0) & (r < min(config.grid.fov_radius, config.laser.range_max))
+    r, a = r[seen], a[seen]
+    end = np.stack([x + r * np.cos(a), y + r * np.sin(a)], 1)
+    humans, detected = st["humans"], st["detected"].astype(bool)
+    to_centre = np.linalg.norm(end[:, None] - humans[None, :, :2], axis=2)
+    on = np.abs(to_centre - humans[None, :, 4]) < 1e-3  # (return, human): on its circle
+    wall = ~on.any(1)
+    near = to_centre[wall][:, detected] < person_radius + MARGIN
+    return {"human_returns": int(on.any(1).sum()), "wall_returns": int(wall.sum()),
+            "missed": int((on.any(0) & ~detected).sum()), "claimed": int(near.any(1).sum())}
 
 
 def record_world(var: Variant):
-    """The core's episode: per step its inputs to the driver and its own observation."""
+    """The core's episode: per step its inputs to the driver and its own observation; the
+    world's ``agreement`` per step beside the steps."""
     env = CrowdVectorEnv(1, var.env, seed_base=var.seed)
     assert env.config.scenario.kinematics == var.kinematics
     obs, _ = env.reset(seed=var.seed)
-    steps, stacks, states = [], [], []
+    person_radius = env.config.scenario.human_radius_max
+    steps, stacks, states, agree = [], [], [], []
     for _ in range(STEPS):
         st = env.env_state(0)
+        agree.append(agreement(st, env.config, person_radius))
         humans = st["humans"]
         (x, y), (vx, vy), yaw = st["robot_position"], st["robot_velocity"], st["robot_heading"]
         state = obs["state"][0].copy()
@@ -130,7 +189,7 @@ def record_world(var: Variant):
              "num_beams": c.laser.num_beams, "range_min": c.laser.range_min,
              "range_max": c.laser.range_max}
     world = {"kinematics": var.kinematics, "goal": list(st["goal"]), "laser": laser,
-             "steps": steps}
+             "steps": steps, "agreement": agree}
     return world, np.stack(stacks), np.stack(states)
 
 
@@ -224,8 +283,41 @@ def played(request, tmp_path_factory):
     return var, world, stacks, states, observations, grids
 
 
+@pytest.fixture(scope="module", params=list(WALL_VARIANTS))
+def played_walls(request, tmp_path_factory):
+    var = WALL_VARIANTS[request.param]
+    world, stacks, states = record_world(var)
+    observations, grids = play_to_driver(world, var, tmp_path_factory.mktemp(request.param))
+    return var, world, stacks, states, observations, grids
+
+
 def test_driver_observation_equals_core(played):
-    var, world, stacks, states, observations, grids = played
+    assert_equal_to_core(*played)
+
+
+def test_driver_observation_with_walls_equals_core(played_walls):
+    var, world = played_walls[:2]
+    agree = world["agreement"]
+    assert all(a["wall_returns"] > 100 for a in agree), "walls out of view"
+    assert sum(a["human_returns"] > 0 for a in agree) >= STEPS // 2, "too few people seen"
+    assert all(a["missed"] == 0 and a["claimed"] == 0 for a in agree), \
+        f"seed {var.seed}: the classifications disagree by construction: {agree}"
+    assert_equal_to_core(*played_walls)
+
+
+def test_static_returns_off_is_caught(tmp_path):
+    """A driver that paints people only differs from the core, on the walls' returns alone."""
+    world, stacks, _ = record_world(STATIC_OFF)
+    observations, _ = play_to_driver(world, STATIC_OFF, tmp_path)
+    assert len(observations) == STEPS
+    for k, o in enumerate(observations):
+        driver = np.frombuffer(bytes(o.grid), np.uint8).reshape(4, 100, 100)
+        differ = stacks[k] != driver
+        assert differ[-1].sum() > 20, f"step {k}: the walls' returns not missed"
+        assert (stacks[k][differ] == 2).all(), f"step {k}: differs where the core has no wall"
+
+
+def assert_equal_to_core(var, world, stacks, states, observations, grids):
     assert [o.seq for o in observations] == list(range(1, STEPS + 1))
     assert {o.episode_id for o in observations} == {1}
     assert len(grids) == STEPS
