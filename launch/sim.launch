@@ -13,6 +13,11 @@
      chain runs hands-free; with auto_goal:=false the robot waits for a goal, e.g. RViz's
      "2D Nav Goal" or `rostopic pub -1 /move_base_simple/goal geometry_msgs/PoseStamped
      "{header: {frame_id: map}, pose: {position: {x: 2.0, y: 1.0}, orientation: {w: 1.0}}}"`.
+     A scenario with walls: config:=$PWD/configs/corridor.yaml (or corner.yaml, or any
+     configuration file of the project's) makes the fake robot play that file's env.scenario,
+     env.laser and env.detector as python -m pas.evaluate plays a config file (docs/walls.md,
+     "On the robot"); the driver paints the scan's wall returns into the grid.
+
      roslaunch's ros-args option lists every argument with its default. -->
 <launch>
   <arg name="model" default="" doc="TorchScript policy written by python -m pas.export, given to the driver and pas.infer (default empty: the driver uses its default grid, start pas.infer yourself)"/>
@@ -21,6 +26,7 @@
   <arg name="lcm_port" default="7700" doc="lcm hub port on 127.0.0.1 (default 7700)"/>
   <arg name="with_hub" default="true" doc="start the lcm hub here (default true)"/>
   <arg name="seed" default="1000" doc="fake robot episode seed: start, goal and crowd (default 1000)"/>
+  <arg name="config" default="" doc="a configuration file of the project's (an absolute path, e.g. $PWD/configs/corridor.yaml) whose env.scenario (layout, walls, crowd), env.laser and env.detector the fake robot plays over its defaults; its kinematics must be this file's kinematics argument (default empty: the open circle crossing)"/>
   <arg name="start_half_width" default="5.0" doc="fake robot start ~ U[-w, w)^2 [m] (default 5.0)"/>
   <arg name="min_start_goal_dist" default="6.0" doc="fake robot goal at least this far from the start [m] (default 6.0)"/>
   <arg name="auto_goal" default="true" doc="the fake robot publishes its episode goal once, latched, on move_base_simple/goal, so the robot drives off without RViz (default true; false: give goals yourself)"/>
@@ -38,6 +44,7 @@
         args="$(arg lcm_port)" required="true"/>
 
   <node pkg="pas_ros" type="pas_fake_robot" name="fake_robot" output="screen" required="true">
+    <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>
     <param name="kinematics" value="$(arg kinematics)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="start_half_width" value="$(arg start_half_width)"/>

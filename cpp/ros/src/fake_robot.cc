@@ -2,7 +2,11 @@
 
 #include <cmath>
 #include <limits>
+#include <set>
 #include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <vector>
 
 #include <geometry_msgs/PoseArray.h>
 #include <geometry_msgs/PoseStamped.h>
@@ -33,6 +37,138 @@ geometry_msgs::TransformStamped transform(const std::string& parent, const std::
   return t;
 }
 
+bool is_number(const XmlRpc::XmlRpcValue& v) {
+  return v.getType() == XmlRpc::XmlRpcValue::TypeDouble ||
+         v.getType() == XmlRpc::XmlRpcValue::TypeInt;
+}
+
+double number(XmlRpc::XmlRpcValue& v, const std::string& name) {
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeDouble) return static_cast<double>(v);
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) return static_cast<int>(v);
+  throw std::invalid_argument(name + " must be a number");
+}
+
+// One section of a configuration file (env.scenario, env.laser, env.detector) as rosparam loaded
+// it, read through the core's parameter table (for_each_field), so that every key means what it
+// means to python -m pas.evaluate: a ranged field X (the table has X and X_max) as a number or a
+// range [lo, hi], an enum by its name. Unknown keys (X_max among them: a config file gives the
+// range) and wrong types fail, naming the key; `read_apart` are keys the caller reads itself.
+template <typename Params>
+void read_section(XmlRpc::XmlRpcValue& section, const std::string& prefix, Params& p,
+                  const std::set<std::string>& read_apart) {
+  if (section.getType() != XmlRpc::XmlRpcValue::TypeStruct)
+    throw std::invalid_argument(prefix + " must be a mapping of parameters");
+  std::set<std::string> keys, ranged;  // the table's keys; those with an X_max
+  Params::for_each_field(p, [&keys](const char* key, auto&, const pas::ParamRule&) {
+    keys.insert(key);
+  });
+  for (const std::string& k : std::set<std::string>(keys))
+    if (k.size() > 4 && k.compare(k.size() - 4, 4, "_max") == 0 &&
+        keys.count(k.substr(0, k.size() - 4))) {
+      keys.erase(k);
+      ranged.insert(k.substr(0, k.size() - 4));
+    }
+  for (auto it = section.begin(); it != section.end(); ++it)
+    if (!keys.count(it->first) && !read_apart.count(it->first))
+      throw std::invalid_argument("unknown parameter " + prefix + it->first);
+  const auto bad = [&prefix](const std::string& key, const char* what) {
+    return std::invalid_argument(prefix + key + " must be " + what);
+  };
+  for (const std::string& k : ranged)
+    if (section.hasMember(k) && section[k].getType() == XmlRpc::XmlRpcValue::TypeArray &&
+        (section[k].size() != 2 || !is_number(section[k][0]) || !is_number(section[k][1])))
+      throw bad(k, "a number or a range [lo, hi]");
+  Params::for_each_field(p, [&](const char* key, auto& field, const pas::ParamRule& rule) {
+    using T = std::decay_t<decltype(field)>;
+    const std::string k(key);
+    if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
+      // X_max: the upper end of X's range, or -1 when X is one value (the core's convention).
+      const std::string base = k.size() > 4 ? k.substr(0, k.size() - 4) : "";
+      if (ranged.count(base)) {
+        if (section.hasMember(base)) {
+          XmlRpc::XmlRpcValue& v = section[base];
+          const bool range = v.getType() == XmlRpc::XmlRpcValue::TypeArray;
+          if (range && std::is_integral_v<T> && v[1].getType() != XmlRpc::XmlRpcValue::TypeInt)
+            throw bad(base, "an integer or a range [lo, hi] of integers");
+          field = range ? static_cast<T>(number(v[1], prefix + base)) : static_cast<T>(-1);
+        }
+        return;
+      }
+    }
+    if (!section.hasMember(k)) return;
+    XmlRpc::XmlRpcValue& v = section[k];
+    if constexpr (std::is_enum_v<T>) {
+      const std::string choices = rule.text();
+      if (v.getType() != XmlRpc::XmlRpcValue::TypeString) throw bad(k, choices.c_str());
+      const std::string name = v;
+      int c = 0;
+      while (c < rule.num_choices && name != rule.choices[c]) ++c;
+      if (c == rule.num_choices) throw bad(k, choices.c_str());
+      field = static_cast<T>(c);
+    } else if constexpr (std::is_same_v<T, bool>) {
+      if (v.getType() != XmlRpc::XmlRpcValue::TypeBoolean) throw bad(k, "true or false");
+      field = static_cast<bool>(v);
+    } else {
+      const bool range = ranged.count(k) && v.getType() == XmlRpc::XmlRpcValue::TypeArray;
+      XmlRpc::XmlRpcValue& x = range ? v[0] : v;  // a range's lower end is X
+      if (std::is_integral_v<T> && x.getType() != XmlRpc::XmlRpcValue::TypeInt)
+        throw bad(k, ranged.count(k) ? "an integer or a range [lo, hi] of integers"
+                                     : "an integer");
+      field = static_cast<T>(number(x, prefix + k));
+    }
+  });
+}
+
+// scenario.obstacles: a list of polygons, each a list of [x, y] vertices (docs/walls.md).
+std::vector<pas::Polygon> polygons_of(XmlRpc::XmlRpcValue& v) {
+  const std::string name = "env.scenario.obstacles";
+  if (v.getType() != XmlRpc::XmlRpcValue::TypeArray)
+    throw std::invalid_argument(name + " must be a list of polygons, each a list of [x, y]");
+  std::vector<pas::Polygon> out;
+  for (int k = 0; k < v.size(); ++k) {
+    const std::string at = name + "[" + std::to_string(k) + "]";
+    if (v[k].getType() != XmlRpc::XmlRpcValue::TypeArray)
+      throw std::invalid_argument(at + " must be a list of [x, y] vertices");
+    pas::Polygon poly;
+    for (int i = 0; i < v[k].size(); ++i) {
+      XmlRpc::XmlRpcValue& xy = v[k][i];
+      const std::string where = at + "[" + std::to_string(i) + "]";
+      if (xy.getType() != XmlRpc::XmlRpcValue::TypeArray || xy.size() != 2)
+        throw std::invalid_argument(where + " must be a pair [x, y]");
+      poly.emplace_back(number(xy[0], where), number(xy[1], where));
+    }
+    out.push_back(std::move(poly));
+  }
+  return out;
+}
+
+// The env section of a configuration file (e.g. configs/corridor.yaml, loaded with rosparam into
+// ~; launch/sim.launch's config argument): its scenario, laser and detector. The grid side (grid,
+// grid_source, obs_frames, ...) is the driver's, which takes it from the model.
+void read_env(XmlRpc::XmlRpcValue& env, const std::string& kinematics, pas::EnvParams& e) {
+  if (env.getType() != XmlRpc::XmlRpcValue::TypeStruct)
+    throw std::invalid_argument("env must be a mapping (a configuration file's env section)");
+  const std::set<std::string> grid_side = {"grid", "grid_source", "obs_frames", "gt_frames",
+                                           "grid_dtype", "num_threads"};
+  for (auto it = env.begin(); it != env.end(); ++it)
+    if (it->first != "scenario" && it->first != "laser" && it->first != "detector" &&
+        !grid_side.count(it->first))
+      throw std::invalid_argument("unknown parameter env." + it->first);
+  if (env.hasMember("scenario")) {
+    XmlRpc::XmlRpcValue& sc = env["scenario"];
+    // The node's kinematics sets the robot's defaults and the launch file's driver: one source.
+    if (sc.getType() == XmlRpc::XmlRpcValue::TypeStruct && sc.hasMember("kinematics") &&
+        (sc["kinematics"].getType() != XmlRpc::XmlRpcValue::TypeString ||
+         static_cast<std::string>(sc["kinematics"]) != kinematics))
+      throw std::invalid_argument("env.scenario.kinematics of the configuration is not the "
+                                  "node's kinematics (" + kinematics + ")");
+    read_section(sc, "env.scenario.", e.scenario, {"obstacles"});
+    if (sc.hasMember("obstacles")) e.scenario.obstacles = polygons_of(sc["obstacles"]);
+  }
+  if (env.hasMember("laser")) read_section(env["laser"], "env.laser.", e.laser, {});
+  if (env.hasMember("detector")) read_section(env["detector"], "env.detector.", e.detector, {});
+}
+
 }  // namespace
 
 FakeRobotParams FakeRobotParams::from_ros(const ros::NodeHandle& pnh) {
@@ -52,6 +188,11 @@ FakeRobotParams FakeRobotParams::from_ros(const ros::NodeHandle& pnh) {
   s.human_speed_max = uni ? 0.5 : 1.5;
   s.orca_safety_space = uni ? 0.25 : 0.15;
   s.robot_max_speed = uni ? 0.5 : 2.0;
+  p.env.laser.range_max = 25.0;  // RPLIDAR A3
+  // A configuration file's env section over these defaults (the scenario's layout and walls,
+  // its crowd), then the node's own parameters below over both.
+  XmlRpc::XmlRpcValue env;
+  if (pnh.getParam("env", env)) read_env(env, kinematics, p.env);
   int seed = 1000, num_humans = s.num_humans;
   pnh.param("seed", seed, seed);
   p.seed = static_cast<std::uint64_t>(std::max(0, seed));
@@ -69,7 +210,6 @@ FakeRobotParams FakeRobotParams::from_ros(const ros::NodeHandle& pnh) {
   pnh.param("sim_rate", p.sim_rate, p.sim_rate);
   pnh.param("scan_every", p.scan_every, p.scan_every);
   pnh.param("num_beams", p.env.laser.num_beams, p.env.laser.num_beams);
-  p.env.laser.range_max = 25.0;  // RPLIDAR A3
   pnh.param("range_max", p.env.laser.range_max, p.env.laser.range_max);
   pnh.param("base_max_accel", p.base_max_accel, p.base_max_accel);
   pnh.param("base_max_omega", p.base_max_omega, p.base_max_omega);
@@ -111,7 +251,8 @@ FakeRobot::FakeRobot(ros::NodeHandle nh, ros::NodeHandle pnh)
        transform(p_.base_frame, p_.laser_frame, 0, 0, 0, now)});
   if (!p_.trace_path.empty()) {
     trace_.open(p_.trace_path);
-    trace_ << "t,x,y,theta,vx,vy,v,goal_dist,min_gap,cmd_age,cmd_vx,cmd_vy,cmd_wz,contacts\n";
+    trace_ << "t,x,y,theta,vx,vy,v,goal_dist,min_gap,cmd_age,cmd_vx,cmd_vy,cmd_wz,contacts,"
+              "wall_contacts\n";
   }
   start_ = ros::WallTime::now();
   publish_state(now, true);
@@ -125,10 +266,13 @@ FakeRobot::FakeRobot(ros::NodeHandle nh, ros::NodeHandle pnh)
     goal_pub_.publish(g);
   }
   timer_ = nh_.createWallTimer(ros::WallDuration(1.0 / p_.sim_rate), &FakeRobot::on_tick, this);
-  ROS_INFO("pas_fake_robot: seed %llu, start (%.2f, %.2f), goal (%.2f, %.2f), %d humans, %s",
+  ROS_INFO("pas_fake_robot: seed %llu, start (%.2f, %.2f), goal (%.2f, %.2f), %d humans, %s, "
+           "layout %s with %zu walls",
            static_cast<unsigned long long>(p_.seed), env_.robot_position().x(),
            env_.robot_position().y(), env_.goal().x(), env_.goal().y(), env_.num_humans(),
-           p_.env.scenario.kinematics == pas::Kinematics::kUnicycle ? "unicycle" : "holonomic");
+           p_.env.scenario.kinematics == pas::Kinematics::kUnicycle ? "unicycle" : "holonomic",
+           pas::kLayoutNames[static_cast<int>(p_.env.scenario.layout)],
+           env_.walls().polygons().size());
 }
 
 void FakeRobot::on_cmd(const geometry_msgs::Twist::ConstPtr& msg) {
@@ -149,13 +293,17 @@ void FakeRobot::on_tick(const ros::WallTimerEvent&) {
   // would saturate it, which is why the driver is the safety gate).
   auto fin = [](double x) { return std::isfinite(x) ? x : 0.0; };
   const double th = env_.robot_heading();
+  pas::StepResult r;
   if (p_.env.scenario.kinematics == pas::Kinematics::kHolonomic) {
     const double vx = fin(c.linear.x), vy = fin(c.linear.y);
-    env_.step(std::cos(th) * vx - std::sin(th) * vy, std::sin(th) * vx + std::cos(th) * vy);
+    r = env_.step(std::cos(th) * vx - std::sin(th) * vy, std::sin(th) * vx + std::cos(th) * vy);
   } else {
-    env_.step(fin(c.linear.x) - env_.robot_speed_command(), fin(c.angular.z) * dt);
+    r = env_.step(fin(c.linear.x) - env_.robot_speed_command(), fin(c.angular.z) * dt);
   }
   ++tick_;
+  // The core's wall test (the disk on a wall, or the centre's path through one); a step that
+  // also touches a person is that person's contact, as in the core.
+  if (r.wall_collision) ++wall_contacts_;
   double gap = 1e9;
   for (const auto& h : env_.humans())
     gap = std::min(gap, (h.center - env_.robot_position()).norm() - h.radius -
@@ -169,7 +317,7 @@ void FakeRobot::on_tick(const ros::WallTimerEvent&) {
            << env_.robot_heading() << ',' << vel.x() << ',' << vel.y() << ','
            << env_.robot_speed_command() << ',' << (pos - env_.goal()).norm() << ',' << gap << ','
            << std::min(age, 1e3) << ',' << c.linear.x << ',' << c.linear.y << ',' << c.angular.z
-           << ',' << contacts_ << '\n' << std::flush;
+           << ',' << contacts_ << ',' << wall_contacts_ << '\n' << std::flush;
   }
 }
 

@@ -8,6 +8,15 @@
 // episode's goal on move_base_simple/goal. Subscribes: cmd_vel (geometry_msgs/Twist, base_link).
 // Like a Kobuki base it stops 0.6 s after the last cmd_vel and applies what it receives within
 // its own acceleration limits. The robot does not collide physically; contacts are counted.
+//
+// The scenario: the paper's (holonomic) or the Turtlebot's (unicycle) by default; a configuration
+// file of the project's loaded with rosparam into the node's namespace (~env/scenario, ~env/laser,
+// ~env/detector; launch/sim.launch's `config` argument) replaces any of it, read through the
+// core's parameter tables as python -m pas.evaluate reads it: e.g. configs/corridor.yaml's walls.
+// The node's own parameters (num_humans, robot_max_speed, ...) then win over the file's; the time
+// step, episode length and the base's acceleration limits are always the node's (sim_rate,
+// base_max_accel, base_max_omega), and the file's kinematics must be the node's. The laser stops
+// at the walls; the trace counts wall contacts as the core judges them.
 #pragma once
 
 #include <fstream>
@@ -66,6 +75,7 @@ class FakeRobot {
   bool have_cmd_ = false;
   long tick_ = 0;
   long contacts_ = 0;
+  long wall_contacts_ = 0;  // steps whose robot touched or crossed a wall (no person contact)
   std::ofstream trace_;
   ros::WallTime start_;
 };
