@@ -228,3 +228,25 @@ def test_the_committed_wall_baselines_replay_exactly(scenario, method, tmp_path)
         rows = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
                 for r in csv.DictReader(fh)}
     assert rows == {s: committed[s] for s in range(1000, 1040)}
+
+
+def test_the_shipped_policy_corridor_episodes_replay_exactly(tmp_path):
+    """docs/results/walls/pas_vae_corridor_episodes.csv, the chain test's reference for its
+    corridor episodes (tests/test_chain_episodes.py), is what the command in
+    docs/results/walls/README.md gives."""
+    pytest.importorskip("torch")
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    with open(root / "docs" / "results" / "walls" / "pas_vae_corridor_episodes.csv") as fh:
+        committed = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
+                     for r in csv.DictReader(fh)}
+    r = run_cli("pas.evaluate", "--checkpoint", str(root / "docs" / "results" / "pas_vae"),
+                "--config", str(root / "configs" / "corridor.yaml"), "--episodes", "20",
+                "--num-envs", "20",
+                "--threads", "1", "--no-is", "--quiet", "--out", str(tmp_path / "r.json"),
+                "--episodes-csv", str(tmp_path / "e.csv"))
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "e.csv") as fh:
+        rows = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
+                for r in csv.DictReader(fh)}
+    assert rows == committed
