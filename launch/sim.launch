@@ -43,7 +43,9 @@
   <node if="$(arg with_hub)" pkg="pas_ros" type="pas_lcm_hub" name="lcm_hub"
         args="$(arg lcm_port)" required="true"/>
 
-  <node pkg="pas_ros" type="pas_fake_robot" name="fake_robot" output="screen" required="true">
+  <!-- clear_params: a config of an earlier launch on the same master must not stay behind -->
+  <node pkg="pas_ros" type="pas_fake_robot" name="fake_robot" output="screen" required="true"
+        clear_params="true">
     <rosparam if="$(eval config != '')" command="load" file="$(arg config)"/>
     <param name="kinematics" value="$(arg kinematics)"/>
     <param name="seed" value="$(arg seed)"/>

@@ -242,9 +242,8 @@ def test_the_shipped_policy_corridor_episodes_replay_exactly(tmp_path):
                      for r in csv.DictReader(fh)}
     r = run_cli("pas.evaluate", "--checkpoint", str(root / "docs" / "results" / "pas_vae"),
                 "--config", str(root / "configs" / "corridor.yaml"), "--episodes", "20",
-                "--num-envs", "20",
-                "--threads", "1", "--no-is", "--quiet", "--out", str(tmp_path / "r.json"),
-                "--episodes-csv", str(tmp_path / "e.csv"))
+                "--num-envs", "20", "--threads", "1", "--no-is", "--quiet",
+                "--out", str(tmp_path / "r.json"), "--episodes-csv", str(tmp_path / "e.csv"))
     assert r.returncode == 0, r.stderr
     with open(tmp_path / "e.csv") as fh:
         rows = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
