@@ -121,6 +121,7 @@ if(PAS_BUILD_TESTS AND NOT SKBUILD)
     cpp/tests/randomize_test.cc
     cpp/tests/reward_test.cc
     cpp/tests/walls_test.cc
+    cpp/tests/layout_mix_test.cc
   )
   target_link_libraries(pas_core_tests PRIVATE pas_core GTest::gtest GTest::gtest_main)
   target_compile_options(pas_core_tests PRIVATE ${PAS_CORE_FLAGS})

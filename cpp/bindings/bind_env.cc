@@ -590,7 +590,7 @@ void init_env(py::module_& m) {
             d["step"] = e.step_count();
             d["seed"] = e.stats().seed;
             d["robot_visible"] = e.robot_visible();
-            d["layout"] = kLayoutNames[static_cast<int>(e.params().scenario.layout)];
+            d["layout"] = kLayoutNames[static_cast<int>(e.layout())];  // this episode's
             py::list walls;
             for (const Polygon& poly : e.walls().polygons()) {
               py::array_t<double> w({static_cast<py::ssize_t>(poly.size()), py::ssize_t{2}});
@@ -622,5 +622,5 @@ void init_env(py::module_& m) {
             d["detector_levels"] = levels;
             return d;
           },
-          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, detections of O_t as (D, 4) x y r human (-1: phantom), whether the humans see the robot, the episode's detector levels, the layout, its walls as (K, 2) vertex arrays, the route's waypoints (W, 2), walls_seen (per wall: hit by the laser this step), ...).");
+          py::arg("index"), "A copy of env i's state (robot, goal, humans as (H, 5) x y vx vy r, detections of O_t as (D, 4) x y r human (-1: phantom), whether the humans see the robot, the episode's detector levels, the episode's layout (with scenario.layout_mix, the one drawn), its walls as (K, 2) vertex arrays, the route's waypoints (W, 2), walls_seen (per wall: hit by the laser this step), ...).");
 }

@@ -26,10 +26,10 @@ const char* layout_name(Layout l) { return kLayoutNames[static_cast<int>(l)]; }
 
 double in_range(double lo, double hi, double u) { return hi >= 0.0 ? lo + u * (hi - lo) : lo; }
 
-// The layout's dimensions at the lower (u = 0) or upper (u = 1) ends of their ranges.
-LayoutDims dims_at(const ScenarioParams& s, double u) {
+// The dimensions of `layout` at the lower (u = 0) or upper (u = 1) ends of their ranges.
+LayoutDims dims_at(const ScenarioParams& s, Layout layout, double u) {
   LayoutDims d;
-  d.layout = s.layout;
+  d.layout = layout;
   d.corridor_width = in_range(s.corridor_width, s.corridor_width_max, u);
   d.corridor_length = in_range(s.corridor_length, s.corridor_length_max, u);
   d.arm_width = in_range(s.corner_arm_width, s.corner_arm_width_max, u);
@@ -43,10 +43,20 @@ Area open_start(const ScenarioParams& s) {
   return {{-s.start_half_width, -s.start_half_width}, {s.start_half_width, s.start_half_width}};
 }
 
+// The layouts episodes draw as a message names them: layout 'corridor', or layouts 'corridor'
+// and 'corner' (a mix).
+std::string layouts_name(const ScenarioParams& s) {
+  const std::vector<Layout> drawn = s.drawn_layouts();
+  std::string out = drawn.size() > 1 ? "layouts" : "layout";
+  for (std::size_t k = 0; k < drawn.size(); ++k)
+    out += (k ? " and '" : " '") + std::string(layout_name(drawn[k])) + "'";
+  return out;
+}
+
 // A reachability map at the robot's radius over the plan's robot areas and every wall.
-std::unique_ptr<ReachMap> reach_map(const ScenarioParams& s, const LayoutPlan& plan,
+std::unique_ptr<ReachMap> reach_map(const ScenarioParams& s, Layout layout, const LayoutPlan& plan,
                                     const Walls& walls) {
-  const Area start = s.layout == Layout::kOpen ? open_start(s) : plan.robot_start;
+  const Area start = layout == Layout::kOpen ? open_start(s) : plan.robot_start;
   Vec2 lo = start.lo.cwiseMin(plan.robot_goal.lo), hi = start.hi.cwiseMax(plan.robot_goal.hi);
   for (const Polygon& poly : walls.polygons())
     for (const Vec2& v : poly) {
@@ -65,10 +75,10 @@ std::string scene_problem(const ScenarioParams& s, const LayoutDims& dims, int s
     if (static_cast<int>(k) != skip) plan.walls.push_back(s.obstacles[k]);
   Walls walls;
   walls.assign(plan.walls);
-  const auto reach = reach_map(s, plan, walls);
+  const auto reach = reach_map(s, dims.layout, plan, walls);
   // Starts and goals keep robot_radius + spawn_gap from the walls, paths robot_radius.
   const double clear = s.robot_radius + s.spawn_gap;
-  if (s.layout == Layout::kOpen) {
+  if (dims.layout == Layout::kOpen) {
     if (walls.signed_distance(Vec2::Zero()) < clear)
       return "the robot's goal (0, 0) is inside a wall or nearer to one than robot_radius + "
              "spawn_gap";
@@ -92,7 +102,7 @@ std::string scene_problem(const ScenarioParams& s, const LayoutDims& dims, int s
 void check_scene(const ScenarioParams& s, const LayoutDims& dims) {
   const std::string problem = scene_problem(s, dims, -1);
   if (problem.empty()) return;
-  const std::string where = std::string(" of layout '") + layout_name(s.layout) + "'";
+  const std::string where = std::string(" of layout '") + layout_name(dims.layout) + "'";
   // The obstacles at fault: each one whose removal alone makes the scene playable.
   std::string names;
   for (std::size_t k = 0; k < s.obstacles.size(); ++k)
@@ -115,18 +125,26 @@ void ScenarioParams::validate_walls() const {
                 {layout_angle, layout_angle_max, "scenario.layout_angle_max"}};
   for (const auto& r : ranges)
     require(r.hi == -1.0 || r.hi >= r.lo, r.name, "-1 (fixed) or >= the range's lower end", r.hi);
+  // The open layout's circle crossing has no layout stream to draw from, nor an other layout.
+  require(layout_mix == 0.0 || layout != Layout::kOpen, "scenario.layout_mix",
+          "0 with layout 'open' (a mix draws between the wall layouts corridor and corner)",
+          layout_mix);
+  const std::vector<Layout> drawn = drawn_layouts();
+  const auto drawn_has = [&drawn](Layout l) {
+    return std::find(drawn.begin(), drawn.end(), l) != drawn.end();
+  };
   // Room for the robot and the widest human across the narrowest corridor or arm.
   const double body = 2.0 * (std::max(robot_radius, human_radius_max) + spawn_gap);
-  if (layout == Layout::kCorridor)
+  if (drawn_has(Layout::kCorridor))
     require(corridor_width > body, "scenario.corridor_width",
             "> 2 (max(robot_radius, human_radius_max) + spawn_gap)", corridor_width);
-  if (layout == Layout::kCorner)
+  if (drawn_has(Layout::kCorner))
     require(corner_arm_width > body, "scenario.corner_arm_width",
             "> 2 (max(robot_radius, human_radius_max) + spawn_gap)", corner_arm_width);
   std::size_t vertices = 0;
   for (std::size_t k = 0; k < obstacles.size(); ++k) {
-    const std::string name = "scenario.obstacles[" + std::to_string(k) + "] of layout '" +
-                             layout_name(layout) + "'";
+    const std::string name = "scenario.obstacles[" + std::to_string(k) + "] of " +
+                             layouts_name(*this);
     check_polygon(obstacles[k], name);
     for (std::size_t i = 0; i < obstacles[k].size(); ++i)
       if (obstacles[k][i].cwiseAbs().maxCoeff() > kMaxObstacleCoordinate)
@@ -137,20 +155,31 @@ void ScenarioParams::validate_walls() const {
   require(vertices <= kMaxObstacleVertices, "scenario.obstacles: vertices in all",
           "<= 10000", static_cast<double>(vertices));
   if (obstacles.empty()) return;
-  check_scene(*this, dims_at(*this, 0.0));
-  check_scene(*this, dims_at(*this, 1.0));
+  // Every layout an episode can draw, at both ends of its ranges.
+  for (const Layout l : drawn) {
+    check_scene(*this, dims_at(*this, l, 0.0));
+    check_scene(*this, dims_at(*this, l, 1.0));
+  }
+}
+
+std::vector<Layout> ScenarioParams::drawn_layouts() const {
+  if (layout_mix <= 0.0) return {layout};
+  if (layout_mix >= 1.0) return {other_wall_layout(layout)};
+  return {layout, other_wall_layout(layout)};
 }
 
 void CrowdEnv::draw_layout(std::uint64_t seed) {
   const ScenarioParams& s = params_.scenario;
-  // Six uniforms in a fixed order from a stream of their own (three jumps of the seed's
+  // Seven uniforms in a fixed order from a stream of their own (three jumps of the seed's
   // generator), whichever ranges are set: the two corridor, the two corner dimensions, the
-  // angle, the mirror.
+  // angle, the mirror, then the layout of a mix. The layout's comes last so that the six
+  // before it are those of before; both layouts' dimensions are drawn whichever is chosen, so
+  // an episode of a mix is the episode of its layout's own config with the same seed.
   Rng stream(seed);
   for (int k = 0; k < 3; ++k) stream.jump();
-  double u[6];
+  double u[7];
   for (double& v : u) v = stream.uniform();
-  dims_ = dims_at(s, 0.0);
+  dims_ = dims_at(s, s.episode_layout(u[6]), 0.0);
   dims_.corridor_width = in_range(s.corridor_width, s.corridor_width_max, u[0]);
   dims_.corridor_length = in_range(s.corridor_length, s.corridor_length_max, u[1]);
   dims_.arm_width = in_range(s.corner_arm_width, s.corner_arm_width_max, u[2]);
@@ -169,9 +198,9 @@ void CrowdEnv::place_scene() {
   walls_.assign(plan_.walls);
   waypoints_.clear();
   std::unique_ptr<ReachMap> reach;
-  if (!s.obstacles.empty()) reach = reach_map(s, plan_, walls_);
+  if (!s.obstacles.empty()) reach = reach_map(s, dims_.layout, plan_, walls_);
   std::fill(human_zone_.begin(), human_zone_.end(), -1);
-  if (s.layout == Layout::kOpen) {
+  if (dims_.layout == Layout::kOpen) {
     place_open_robot(reach.get());
     spawn_humans();
   } else {
@@ -226,11 +255,10 @@ void CrowdEnv::place_layout_robot(ReachMap* reach) {
     }
   }
   throw std::runtime_error(std::string("could not place the robot's start and goal in layout '") +
-                           layout_name(s.layout) + "' clear of scenario.obstacles");
+                           layout_name(dims_.layout) + "' clear of scenario.obstacles");
 }
 
 void CrowdEnv::place_layout_humans() {
-  const ScenarioParams& s = params_.scenario;
   const int areas = static_cast<int>(plan_.human_spawn.size());
   for (int restart = 0; restart < kMaxRestarts; ++restart) {
     bool placed_all = true;
@@ -258,7 +286,7 @@ void CrowdEnv::place_layout_humans() {
     if (placed_all) return;
   }
   throw std::runtime_error("could not place " + std::to_string(num_humans()) +
-                           " humans in layout '" + layout_name(s.layout) +
+                           " humans in layout '" + layout_name(dims_.layout) +
                            "'; lower scenario.num_humans or widen the layout");
 }
 

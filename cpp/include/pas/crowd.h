@@ -90,6 +90,10 @@ struct ScenarioParams {
   // Static obstacles (docs/walls.md). Each X with an X_max takes a per-episode range [X, X_max]
   // (-1: X is fixed), drawn from a stream of its own (CrowdEnv::reset).
   Layout layout = Layout::kOpen;   // open: the circle crossing, walls only from `obstacles`
+  // Probability per episode that the episode is of the other wall layout (corridor <-> corner,
+  // other_wall_layout), so that one policy trains on both; 0: every episode is of `layout`.
+  // Drawn from the layout's stream after its six uniforms. Needs a wall layout.
+  double layout_mix = 0.0;
   double corridor_width = 3.0;     // corridor: free width between the walls [m]
   double corridor_width_max = -1.0;
   double corridor_length = 12.0;   // corridor: length [m], >= 6
@@ -116,6 +120,13 @@ struct ScenarioParams {
   bool randomized() const { return num_humans_max >= 0 || robot_visible > 0.0; }
   // Whether the scene has static obstacles.
   bool has_walls() const { return layout != Layout::kOpen || !obstacles.empty(); }
+  // The layouts an episode can be drawn from: `layout`, the other wall layout too with a mix
+  // (only that one when layout_mix is 1). What is sized or checked per layout covers them all.
+  std::vector<Layout> drawn_layouts() const;
+  // The layout of the episode whose layout-stream uniform is u in [0, 1).
+  Layout episode_layout(double u) const {
+    return layout_mix > 0.0 && u < layout_mix ? other_wall_layout(layout) : layout;
+  }
 
   // The parameter table: f(key, field, rule) for every field, in the order of the dict keys.
   // validate(), the Python dict readers and pas._core.env_param_spec() all read it; the
@@ -158,6 +169,7 @@ struct ScenarioParams {
     f("spin_penalty", self.spin_penalty, R::at_least(0.0));
     f("back_penalty", self.back_penalty, R::at_least(0.0));
     f("layout", self.layout, R::one_of(kLayoutNames));
+    f("layout_mix", self.layout_mix, R::in(0.0, 1.0));  // 0 with layout open
     f("corridor_width", self.corridor_width, R::above(0.0));  // > 2 (radius + spawn_gap)
     f("corridor_width_max", self.corridor_width_max, R::at_least(-1.0));  // -1 or >= X
     f("corridor_length", self.corridor_length, R::at_least(6.0));
@@ -297,6 +309,8 @@ class CrowdEnv {
   int num_humans() const { return static_cast<int>(humans_.size()); }  // of this episode
   bool robot_visible() const { return robot_seen_; }  // the humans see the robot this episode
   const DetectorParams& detector_levels() const { return detector_.params(); }  // this episode
+  // This episode's layout (one of scenario.drawn_layouts()).
+  Layout layout() const { return dims_.layout; }
   const std::vector<Circle>& humans() const { return humans_; }
   const std::vector<Vec2>& human_velocities() const { return human_vel_; }
   const std::vector<Vec2>& human_goals() const { return human_goal_; }

@@ -20,6 +20,18 @@ namespace pas {
 enum class Layout : int { kOpen = 0, kCorridor = 1, kCorner = 2 };
 inline constexpr const char* kLayoutNames[] = {"open", "corridor", "corner"};
 
+// The wall layout a mix draws besides `layout` (scenario.layout_mix): the corridor's is the
+// corner, the corner's the corridor. The open layout has none (itself): its circle crossing
+// is drawn apart, without the layout's stream.
+inline Layout other_wall_layout(Layout layout) {
+  switch (layout) {
+    case Layout::kCorridor: return Layout::kCorner;
+    case Layout::kCorner: return Layout::kCorridor;
+    case Layout::kOpen: break;
+  }
+  return layout;
+}
+
 // An axis-aligned rectangle of the layout frame [m], lo <= hi.
 struct Area {
   Vec2 lo{0.0, 0.0};
