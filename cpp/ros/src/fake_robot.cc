@@ -142,6 +142,31 @@ std::vector<pas::Polygon> polygons_of(XmlRpc::XmlRpcValue& v) {
   return out;
 }
 
+// scenario.layout as a mix, {layout: probability per episode} (docs/walls.md), written as the
+// core's layout (the first of kLayoutNames' order) and layout_mix (the other one's probability)
+// into `sc`, so that the parameter table reads them; the Python loader's rules, named alike.
+void layout_mix_of(XmlRpc::XmlRpcValue& sc) {
+  const std::string name = "env.scenario.layout";
+  XmlRpc::XmlRpcValue& mix = sc["layout"];
+  double p[3] = {0.0, 0.0, 0.0}, total = 0.0;
+  for (auto it = mix.begin(); it != mix.end(); ++it) {
+    int l = 1;
+    while (l < 3 && it->first != pas::kLayoutNames[l]) ++l;
+    if (l == 3)
+      throw std::invalid_argument(name + "." + it->first + ": a mix takes the wall layouts "
+                                  "corridor and corner");
+    p[l] = number(it->second, name + "." + it->first);
+    if (!(p[l] >= 0.0 && p[l] <= 1.0))
+      throw std::invalid_argument(name + "." + it->first + " must be a probability in [0, 1]");
+    total += p[l];
+  }
+  if (std::fabs(total - 1.0) > 1e-9)
+    throw std::invalid_argument(name + ": the probabilities must sum to 1");
+  const int first = p[1] > 0.0 ? 1 : 2;
+  sc["layout"] = std::string(pas::kLayoutNames[first]);
+  sc["layout_mix"] = first == 1 ? p[2] : 0.0;
+}
+
 // The env section of a configuration file (e.g. configs/corridor.yaml, loaded with rosparam into
 // ~; launch/sim.launch's config argument): its scenario, laser and detector. The grid side (grid,
 // grid_source, obs_frames, ...) is the driver's, which takes it from the model.
@@ -162,8 +187,12 @@ void read_env(XmlRpc::XmlRpcValue& env, const std::string& kinematics, pas::EnvP
          static_cast<std::string>(sc["kinematics"]) != kinematics))
       throw std::invalid_argument("env.scenario.kinematics of the configuration is not the "
                                   "node's kinematics (" + kinematics + ")");
-    read_section(sc, "env.scenario.", e.scenario, {"obstacles"});
-    if (sc.hasMember("obstacles")) e.scenario.obstacles = polygons_of(sc["obstacles"]);
+    XmlRpc::XmlRpcValue scenario = sc;  // a mix of layouts becomes the table's two keys
+    if (scenario.getType() == XmlRpc::XmlRpcValue::TypeStruct && scenario.hasMember("layout") &&
+        scenario["layout"].getType() == XmlRpc::XmlRpcValue::TypeStruct)
+      layout_mix_of(scenario);
+    read_section(scenario, "env.scenario.", e.scenario, {"obstacles"});
+    if (scenario.hasMember("obstacles")) e.scenario.obstacles = polygons_of(scenario["obstacles"]);
   }
   if (env.hasMember("laser")) read_section(env["laser"], "env.laser.", e.laser, {});
   if (env.hasMember("detector")) read_section(env["detector"], "env.detector.", e.detector, {});
@@ -271,7 +300,7 @@ FakeRobot::FakeRobot(ros::NodeHandle nh, ros::NodeHandle pnh)
            static_cast<unsigned long long>(p_.seed), env_.robot_position().x(),
            env_.robot_position().y(), env_.goal().x(), env_.goal().y(), env_.num_humans(),
            p_.env.scenario.kinematics == pas::Kinematics::kUnicycle ? "unicycle" : "holonomic",
-           pas::kLayoutNames[static_cast<int>(p_.env.scenario.layout)],
+           pas::kLayoutNames[static_cast<int>(env_.layout())],  // the episode's, of a mix too
            env_.walls().polygons().size());
 }
 
