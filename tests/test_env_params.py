@@ -3,7 +3,8 @@
 ``_core.env_param_spec()`` lists, from the one C++ table that the dict readers and the
 validation also use, each parameter's default and range. Every field of the schema's env
 section must be read by the core with the same default and range (a field that takes a
-per-episode range also as X_max), and the core must read nothing the schema lacks. The output buffers are listed once (``_core.BATCH_BUFFERS``).
+per-episode range also as X_max, the layout's mix also as layout_mix), and the core must read
+nothing the schema lacks. The output buffers are listed once (``_core.BATCH_BUFFERS``).
 """
 
 from __future__ import annotations
@@ -35,6 +36,9 @@ def schema_spec(obj, skip=()) -> dict:
         if m.get("ranged"):
             # The core's upper end of a per-episode range: -1 (a single value) or lo..hi.
             out[f"{f.name}_max"] = (type(value)(-1), -1, m.get("hi"), False, None)
+        if m.get("mix"):
+            # The core's probability per episode of the mix's other layout: 0 (no mix) to 1.
+            out[f"{f.name}_mix"] = (0.0, 0, 1, False, None)
     return out
 
 

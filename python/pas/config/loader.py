@@ -26,7 +26,8 @@ from typing import Any, Iterable
 
 import yaml
 
-from pas.config.schema import RETIRED, SCHEMA_VERSION, Config, ConfigError, config_to_dict
+from pas.config.schema import (MIXABLE_LAYOUTS, RETIRED, SCHEMA_VERSION, Config, ConfigError,
+                               config_to_dict)
 from pas.resources import find_data
 from pas.util import atomic_write_bytes
 
@@ -118,10 +119,37 @@ def _polygons(value: Any, where: str) -> tuple:
     return tuple(out)
 
 
+def _layout_mix(value: Any, choices: tuple, where: str):
+    """A mix of layouts {layout: probability per episode} as the schema keeps it: the layouts
+    with a probability above 0 in the order of `choices`; a mix of one layout is its name (the
+    same config and hash as the name)."""
+    example = "{corridor: 0.5, corner: 0.5}"
+    if not isinstance(value, dict) or not value:
+        raise ConfigError(f"{where}: expected one of {', '.join(choices)} or a mix of the wall "
+                          f"layouts {{layout: probability per episode}}, e.g. {example}, "
+                          f"got {value!r}")
+    for name, p in value.items():
+        if name not in MIXABLE_LAYOUTS:
+            why = ("the open circle crossing is drawn apart, with keys of its own, and cannot be "
+                   "mixed in" if name == "open" else "unknown layout")
+            raise ConfigError(f"{where}.{name}: {why}; a mix takes the wall layouts "
+                              f"{', '.join(MIXABLE_LAYOUTS)}, e.g. {example}")
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0 <= p <= 1:
+            raise ConfigError(f"{where}.{name}: expected a probability in [0, 1], got {p!r}")
+    total = math.fsum(value.values())
+    if abs(total - 1) > 1e-9:
+        raise ConfigError(f"{where}: the probabilities of a mix must sum to 1, got {total:g} "
+                          f"({value!r})")
+    mix = {name: float(value[name]) for name in choices if value.get(name, 0) > 0}
+    return next(iter(mix)) if len(mix) == 1 else mix
+
+
 def _coerce(value: Any, typ, f: dataclasses.Field, where: str):
     meta = f.metadata
     if meta.get("polygons"):
         return _polygons(value, where)
+    if meta.get("mix") and not isinstance(value, str):
+        return _layout_mix(value, meta["choices"], where)
     if meta.get("ranged") and isinstance(value, (list, tuple)):
         # A per-episode range [lo, hi] of a scalar field; [v, v] is the single value v.
         if len(value) != 2:
@@ -211,12 +239,12 @@ def _cross_checks(cfg: Config) -> None:
         raise ConfigError("env.detector: faults need env.grid_source 'scan' (the analytic "
                           "builder paints the humans it finds itself)")
     if cfg.env.grid_source == "analytic" and cfg.env.has_walls():
-        raise ConfigError(f"env.scenario.layout: walls (layout '{s.layout}' or obstacles) need "
-                          "env.grid_source 'scan' (the analytic builder knows disks only)")
+        raise ConfigError(f"env.scenario.layout: walls (layout '{s.layout_text()}' or obstacles) "
+                          "need env.grid_source 'scan' (the analytic builder knows disks only)")
     room = 2 * (max(s.robot_radius, s.human_radius_max) + s.spawn_gap)
     for layout, key in (("corridor", "corridor_width"), ("corner", "corner_arm_width")):
-        width = getattr(s, key)
-        if s.layout == layout and (min(width) if isinstance(width, tuple) else width) <= room:
+        width = getattr(s, key)  # every layout of a mix must leave the room
+        if layout in s.layouts() and (min(width) if isinstance(width, tuple) else width) <= room:
             raise ConfigError(f"env.scenario.{key}: must be > 2 (max(robot_radius, "
                               f"human_radius_max) + spawn_gap) = {room:g} m, so that the robot "
                               f"and a human fit side by side, got {width!r}")

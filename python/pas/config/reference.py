@@ -91,6 +91,8 @@ def markdown_reference() -> str:
         for f in leaves:
             meta = f.metadata
             typ = f"{f.type} or [lo, hi]" if f.metadata.get("ranged") else f.type
+            if meta.get("mix"):
+                typ = f"{f.type} or {{{f.name}: probability}}"
             lines.append(f"| `{prefix}{f.name}` | {typ} | `{_value(_default(f))}` | "
                          f"{_cell(_range(meta))} | {_cell(meta.get('doc', ''))} |")
         lines.append("")

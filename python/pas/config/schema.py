@@ -21,12 +21,14 @@ class ConfigError(PasError, ValueError):
 
 
 def _f(default, doc: str, *, lo=None, hi=None, lo_open=False, choices=None, ranged=False,
-       polygons=False):
+       polygons=False, mix=False):
     """A dataclass field with its documentation and valid range. A ``ranged`` field takes a
     value or a per-episode range ``[lo, hi]`` (kept as a tuple; see RANGED_FIELDS); a
-    ``polygons`` field a list of polygons, each a list of ``[x, y]`` vertices."""
+    ``polygons`` field a list of polygons, each a list of ``[x, y]`` vertices; a ``mix`` field
+    one of its choices or a mapping of the mixable ones to probabilities per episode (see
+    MIXABLE_LAYOUTS)."""
     meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices,
-            "ranged": ranged, "polygons": polygons}
+            "ranged": ranged, "polygons": polygons, "mix": mix}
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda: tuple(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -79,7 +81,10 @@ class ScenarioConfig:
                      "from obstacles), corridor (the robot walks along a hallway closed at both "
                      "ends, people walk it both ways keeping to their right) or corner (an L "
                      "junction closed at both ends, the robot and its goal in different arms, "
-                     "people coming round the corner)", choices=("open", "corridor", "corner"))
+                     "people coming round the corner); or a mix of the wall layouts drawn per "
+                     "episode, a mapping {layout: probability} summing to 1, e.g. {corridor: "
+                     "0.5, corner: 0.5} (each layout's keys keep their meaning; a name given on "
+                     "top replaces the mix)", choices=("open", "corridor", "corner"), mix=True)
     corridor_width: float = _f(3.0, "corridor: free width between the walls [m], or a range "
                                "[lo, hi] drawn per episode; > 2 (max(robot_radius, "
                                "human_radius_max) + spawn_gap)", lo=0, lo_open=True, ranged=True)
@@ -101,6 +106,18 @@ class ScenarioConfig:
                           "layout's frame (open: the world frame, goal at the origin); added to "
                           "the layout's walls; a robot goal or start inside them, or a goal the "
                           "start cannot reach at the robot's radius, is refused", polygons=True)
+
+    def layouts(self) -> dict:
+        """The layouts the episodes are drawn from, with their probabilities ({layout: 1.0}
+        without a mix), in the schema's order of the choices."""
+        return dict(self.layout) if isinstance(self.layout, dict) else {self.layout: 1.0}
+
+    def layout_text(self) -> str:
+        """The layout as a message names it: corner, or corridor 0.5 + corner 0.5 (a mix)."""
+        mix = self.layouts()
+        if len(mix) == 1:
+            return next(iter(mix))
+        return " + ".join(f"{name} {p:g}" for name, p in mix.items())
 
 
 @dataclass
@@ -170,6 +187,11 @@ class EnvConfig:
             value = d[section][name]
             lo, hi = value if isinstance(value, list) else (value, type(value)(-1))
             d[section][name], d[section][f"{name}_max"] = lo, hi
+        # A mix of the two wall layouts: the first, and the probability of the other
+        # (the core's layout_mix; layouts() keeps the schema's order).
+        mix = list(self.scenario.layouts().items())
+        d["scenario"]["layout"] = mix[0][0]
+        d["scenario"]["layout_mix"] = mix[1][1] if len(mix) > 1 else 0.0
         return d
 
     def max_humans(self) -> int:
@@ -185,9 +207,13 @@ class EnvConfig:
 
     def has_walls(self) -> bool:
         """Whether the scene has static obstacles (a layout with walls or obstacles given)."""
-        return self.scenario.layout != "open" or bool(self.scenario.obstacles)
+        return self.scenario.layouts() != {"open": 1.0} or bool(self.scenario.obstacles)
 
 
+# The layouts that a mix (env.scenario.layout as a mapping) draws between: the wall layouts. The
+# open circle crossing is drawn without the layout's stream, from keys of its own, and the core's
+# mix is one probability, that of the other wall layout (layout_mix).
+MIXABLE_LAYOUTS = ("corridor", "corner")
 # EnvConfig fields that stay in Python (buffer dtype, thread count); the core reads all others.
 PYTHON_ONLY_ENV_FIELDS = ("grid_dtype", "num_threads")
 # (section, field) of the env fields that take a per-episode range (the core's X and X_max).
@@ -411,7 +437,9 @@ class Config:
         return self.env.core_params()
 
 def _plain(v):
-    """Tuples, nested ones too, as lists (what YAML and JSON write)."""
+    """Tuples, nested ones too, as lists (what YAML and JSON write); a mapping as a copy."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
     return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
 
 

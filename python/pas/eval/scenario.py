@@ -130,6 +130,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise PasError(str(e)) from None
     atomic_write_bytes(out, draw_scenario(cfg, states, args.grids, args.dpi))
     s = cfg.env.scenario
-    print(f"layout {s.layout}: {len(states[0]['walls'])} walls, {len(s.obstacles)} of them "
-          f"given, {s.num_humans} humans; seeds {', '.join(map(str, args.seeds))} -> {out}")
+    drawn = ", ".join(str(st["layout"]) for st in states)  # each seed's, of a mix too
+    print(f"layout {s.layout_text()}: {len(states[0]['walls'])} walls, {len(s.obstacles)} of them "
+          f"given, {s.num_humans} humans; seeds {', '.join(map(str, args.seeds))} ({drawn}) -> "
+          f"{out}")
     return 0
