@@ -66,14 +66,14 @@ def action_limits(cfg) -> np.ndarray:
     return np.full(2, s.robot_max_accel * s.time_step, np.float32)
 
 
-def detection_features(env_state: dict, num_humans: int, prev: dict, step: int) -> np.ndarray:
+def detection_features(env_state: dict, num_humans: int, prev: dict, step: int,
+                       dt: float) -> np.ndarray:
     """Per human: (x, y, vx, vy) in the robot's frame and a seen flag; `prev` keeps each
     human's last detected position and step (the core's tracker's finite difference)."""
     theta = float(env_state["robot_heading"])
     c, s = np.cos(theta), np.sin(theta)
     rot = np.array([[c, s], [-s, c]])
     out = np.zeros((num_humans, 5), np.float32)
-    dt = 0.25
     for x, y, _, h in env_state["detections"]:
         h = int(h)
         if h < 0:
@@ -98,8 +98,7 @@ def collect(cfg, frames: int, num_envs: int, seed_base: int, noise: float, rng,
         driver.reset(num_envs)
     squash = squash_for(cfg)
     limits = action_limits(cfg)
-    H = cfg.env.scenario.num_humans if isinstance(cfg.env.scenario.num_humans, int) else max(
-        cfg.env.scenario.num_humans)
+    H = cfg.env.max_humans()
     C = input_channels(cfg)
     key = "gt" if cfg.model.grid_input == "gt" else "grid"
     T = frames // num_envs
@@ -122,7 +121,8 @@ def collect(cfg, frames: int, num_envs: int, seed_base: int, noise: float, rng,
             if start[i]:
                 prev[i].clear()
                 steps[i] = 0
-            data["det"][t, i] = detection_features(envs.env_state(i), H, prev[i], int(steps[i]))
+            data["det"][t, i] = detection_features(envs.env_state(i), H, prev[i], int(steps[i]),
+                                                   cfg.env.scenario.time_step)
         u = torch.from_numpy(a)
         if squash is not None:
             u = squash.preimage(u, torch.from_numpy(obs["state"]))
