@@ -11,13 +11,10 @@ steps that episodes end and auto-reset.
 
 from __future__ import annotations
 
-import hashlib
-
-import numpy as np
 import pytest
+from stream_digest import env_stream_digest
 
 from pas.config import load_config
-from pas.sim.envs import CrowdVectorEnv
 
 # Recorded on the commit before static obstacles (54b336b).
 DIGESTS = {
@@ -44,24 +41,8 @@ BUFFERS = ("obs", "gt", "state", "reward", "terminated", "truncated", "info", "m
 
 def stream_digest(name: str, steps: int = 160, num_envs: int = 3) -> str:
     files, overrides, driver = SETTINGS[name]
-    cfg = load_config(files, overrides)
-    env = CrowdVectorEnv(num_envs, cfg.env, seed_base=1000, copy=False)
-    h = hashlib.sha256()
-    rng = np.random.default_rng(7)
-    try:
-        env.reset(seed=1000)
-        for _ in range(steps):
-            if driver == "random":
-                actions = rng.uniform(-2, 2, (num_envs, 2)).astype(np.float32)
-            else:
-                actions = env.orca_actions(driver == "gt", {})
-                h.update(np.ascontiguousarray(actions).tobytes())
-            env.step(actions)
-            for key in BUFFERS:
-                h.update(np.ascontiguousarray(env.buffers[key]).tobytes())
-    finally:
-        env.close()
-    return h.hexdigest()
+    return env_stream_digest(load_config(files, overrides).env, driver=driver, seed_base=1000,
+                             rng_seed=7, steps=steps, num_envs=num_envs, keys=BUFFERS)
 
 
 @pytest.mark.parametrize("name", sorted(SETTINGS))

@@ -12,13 +12,10 @@ along the walls. The Turtlebot variant turns its sensor frame with the robot.
 
 from __future__ import annotations
 
-import hashlib
-
-import numpy as np
 import pytest
+from stream_digest import env_stream_digest
 
 from pas.config import load_config
-from pas.sim.envs import CrowdVectorEnv
 
 # Recorded on commit 35742cd, before the wall step was made faster.
 DIGESTS = {
@@ -59,24 +56,8 @@ SETTINGS = {
 
 def stream_digest(name: str, steps: int = 300, num_envs: int = 4) -> str:
     files, overrides, driver, seed = SETTINGS[name]
-    cfg = load_config(files, overrides)
-    env = CrowdVectorEnv(num_envs, cfg.env, seed_base=seed, copy=False)
-    h = hashlib.sha256()
-    rng = np.random.default_rng(seed)
-    try:
-        env.reset(seed=seed)
-        for _ in range(steps):
-            if driver == "random":
-                actions = rng.uniform(-2, 2, (num_envs, 2)).astype(np.float32)
-            else:
-                actions = env.orca_actions(driver == "gt", {})
-                h.update(np.ascontiguousarray(actions).tobytes())
-            env.step(actions)
-            for key in sorted(env.buffers):  # every output, the final frames of episodes included
-                h.update(np.ascontiguousarray(env.buffers[key]).tobytes())
-    finally:
-        env.close()
-    return h.hexdigest()
+    return env_stream_digest(load_config(files, overrides).env, driver=driver, seed_base=seed,
+                             rng_seed=seed, steps=steps, num_envs=num_envs)
 
 
 @pytest.mark.parametrize("name", sorted(SETTINGS))

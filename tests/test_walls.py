@@ -210,6 +210,13 @@ def test_scenario_command_draws_a_look_at_the_layout(tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
+def _outcomes(path) -> dict:
+    """seed -> (outcome, steps, wall_collision) of an episodes CSV (pas.evaluate --episodes-csv)."""
+    with open(path) as fh:
+        return {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
+                for r in csv.DictReader(fh)}
+
+
 @pytest.mark.parametrize("scenario", ["corridor", "corner"])
 @pytest.mark.parametrize("method", ["gt-orca", "obs-orca"])
 def test_the_committed_wall_baselines_replay_exactly(scenario, method, tmp_path):
@@ -217,16 +224,12 @@ def test_the_committed_wall_baselines_replay_exactly(scenario, method, tmp_path)
     from pathlib import Path
     stem = Path(__file__).resolve().parents[1] / "docs" / "results" / "walls" / \
         f"{scenario}_{method.replace('-', '_')}"
-    with open(f"{stem}_episodes.csv") as fh:
-        committed = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
-                     for r in csv.DictReader(fh)}
+    committed = _outcomes(f"{stem}_episodes.csv")
     r = run_cli("pas.evaluate", "--method", method, "--config", f"configs/{scenario}.yaml",
                 "--episodes", "40", "--num-envs", "8", "--no-is", "--quiet",
                 "--out", str(tmp_path / "r.json"), "--episodes-csv", str(tmp_path / "e.csv"))
     assert r.returncode == 0, r.stderr
-    with open(tmp_path / "e.csv") as fh:
-        rows = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
-                for r in csv.DictReader(fh)}
+    rows = _outcomes(tmp_path / "e.csv")
     assert rows == {s: committed[s] for s in range(1000, 1040)}
 
 
@@ -237,15 +240,11 @@ def test_the_shipped_policy_corridor_episodes_replay_exactly(tmp_path):
     pytest.importorskip("torch")
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
-    with open(root / "docs" / "results" / "walls" / "pas_vae_corridor_episodes.csv") as fh:
-        committed = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
-                     for r in csv.DictReader(fh)}
+    committed = _outcomes(root / "docs" / "results" / "walls" / "pas_vae_corridor_episodes.csv")
     r = run_cli("pas.evaluate", "--checkpoint", str(root / "docs" / "results" / "pas_vae"),
                 "--config", str(root / "configs" / "corridor.yaml"), "--episodes", "20",
                 "--num-envs", "20", "--threads", "1", "--no-is", "--quiet",
                 "--out", str(tmp_path / "r.json"), "--episodes-csv", str(tmp_path / "e.csv"))
     assert r.returncode == 0, r.stderr
-    with open(tmp_path / "e.csv") as fh:
-        rows = {int(r["seed"]): (r["outcome"], r["steps"], r["wall_collision"])
-                for r in csv.DictReader(fh)}
+    rows = _outcomes(tmp_path / "e.csv")
     assert rows == committed
