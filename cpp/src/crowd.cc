@@ -8,6 +8,7 @@
 #include <string>
 
 #include "pas/orca.h"
+#include "pas/robot_orca.h"
 
 namespace pas {
 namespace {
@@ -23,12 +24,6 @@ inline Vec2 from_orca(const OrcaVec& v) { return {v.x, v.y}; }
 // person_radius).
 double phantom_radius(const ScenarioParams& s) {
   return 0.5 * (s.human_radius_min + s.human_radius_max);
-}
-
-double wrap_angle(double a) {
-  a = std::fmod(a + kPi, 2 * kPi);
-  if (a < 0) a += 2 * kPi;
-  return a - kPi;
 }
 
 }  // namespace
@@ -552,67 +547,30 @@ void CrowdEnv::robot_state(float* out) const {
 }
 
 Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
-  const ScenarioParams& s = params_.scenario;
-  thread_local std::unique_ptr<orca::Simulator<double>> planner;
-  orca::AgentParams<double> p;
-  p.neighbor_dist = o.neighbor_dist;
-  p.max_neighbors = static_cast<std::size_t>(o.max_neighbors);
-  p.time_horizon = o.time_horizon;
-  p.time_horizon_obst = o.time_horizon_obst;
-  p.radius = s.robot_radius + s.orca_radius_pad + o.safety_space;
-  p.max_speed = s.robot_max_speed;
-  if (!planner) planner = std::make_unique<orca::Simulator<double>>(s.time_step, p);
-  planner->set_time_step(s.time_step);
-  planner->clear_agents();
-  planner->clear_obstacles();
+  const RobotOrcaBody body = RobotOrcaBody::of(params_.scenario);
+  std::vector<const Polygon*> obstacles;
   if (!walls_.empty()) {
     const auto& polygons = walls_.polygons();
     const std::vector<std::uint8_t> seen = walls_seen();
-    std::vector<OrcaVec> vertices;
-    for (std::size_t k = 0; k < polygons.size(); ++k) {
-      if (!ground_truth && !seen[k]) continue;
-      vertices.clear();
-      for (const Vec2& v : polygons[k]) vertices.push_back(to_orca(v));
-      planner->add_obstacle(vertices);
-    }
-    planner->process_obstacles();
+    for (std::size_t k = 0; k < polygons.size(); ++k)
+      if (ground_truth || seen[k]) obstacles.push_back(&polygons[k]);
   }
-  planner->add_agent(to_orca(robot_pos_), p, to_orca(robot_vel_));
   Vec2 target = goal_;
   if (!waypoints_.empty()) {
     int passed = robot_route_;
-    target = route_target(robot_pos_, goal_, waypoints_[0], p.radius, passed);
+    target = route_target(robot_pos_, goal_, waypoints_[0],
+                          body.radius + body.radius_pad + o.safety_space, passed);
   }
-  Vec2 pref = target - robot_pos_;
-  const double d = pref.norm();
-  if (d > 1.0 || (d > 0.0 && target != goal_)) pref /= d;
-  planner->set_agent_pref_velocity(0, to_orca(pref * o.pref_speed));
-  auto add_human = [&](const Circle& disk, double max_speed, const Vec2& v) {
-    orca::AgentParams<double> q = p;
-    q.radius = disk.radius + s.orca_radius_pad + o.safety_space;
-    q.max_speed = std::max(max_speed, 1e-3);
-    const std::size_t i = planner->add_agent(to_orca(disk.center), q, to_orca(v));
-    planner->set_agent_pref_velocity(i, to_orca(v));
-  };
+  thread_local std::vector<OrcaPerson> people;
+  people.clear();
   if (ground_truth) {
-    for (int h = 0; h < num_humans(); ++h) add_human(humans_[h], human_pref_speed_[h], human_vel_[h]);
+    for (int h = 0; h < num_humans(); ++h) people.push_back({humans_[h], human_vel_[h]});
   } else {
-    for (const Detection& d : detector_.current()) {
-      if (d.id >= 0)
-        add_human(d.disk, human_pref_speed_[d.id], observed_vel_[d.id]);
-      else
-        add_human(d.disk, 0.0, Vec2::Zero());  // a phantom: untracked, standing still
-    }
+    for (const Detection& d : detector_.current())  // a phantom: untracked, standing still
+      people.push_back({d.disk, d.id >= 0 ? observed_vel_[d.id] : Vec2(Vec2::Zero())});
   }
-  planner->do_step();
-  const Vec2 v = from_orca(planner->agent_velocity(0));
-  if (s.kinematics == Kinematics::kHolonomic) return v;
-  // Unicycle: turn towards the ORCA velocity and match its forward component.
-  const double speed = v.norm();
-  if (speed < 1e-9) return Vec2(-unicycle_v_, 0.0);
-  const double dtheta = wrap_angle(std::atan2(v.y(), v.x()) - robot_theta_);
-  const double forward = speed * std::max(0.0, std::cos(dtheta));
-  return Vec2(forward - unicycle_v_, dtheta);
+  const RobotOrcaState robot{robot_pos_, robot_vel_, robot_theta_, unicycle_v_};
+  return robot_orca_action(o, body, robot, target, target == goal_, people, obstacles);
 }
 
 }  // namespace pas

@@ -13,6 +13,12 @@ namespace pas {
 
 constexpr double kPi = 3.141592653589793;
 constexpr double kTwoPi = 6.283185307179586;
+// The angle a wrapped into [-pi, pi) [rad].
+inline double wrap_angle(double a) {
+  a = std::fmod(a + kPi, 2 * kPi);
+  if (a < 0) a += 2 * kPi;
+  return a - kPi;
+}
 // A laser field of view within this of 2*pi is a full circle.
 constexpr double kFullCircleTolerance = 1e-12;
 

@@ -319,6 +319,9 @@ class CrowdEnv {
   // The detections painted into the current O_t (see detector.h), phantoms included.
   const std::vector<Detection>& detections() const { return detector_.current(); }
   const std::vector<int>& last_seen_step() const { return last_seen_; }  // -1: never
+  // Per human: the tracker's velocity of its newest detection [m/s] (what obs-orca sees; zero
+  // when it was not detected the step before; meaningful where last_seen_step() is this step).
+  const std::vector<Vec2>& observed_velocities() const { return observed_vel_; }
   const std::vector<float>& scan() const { return ranges_; }
   // Static obstacles of this episode (world frame), the route's waypoints, and per polygon
   // whether a laser beam hit one of its edges this step.

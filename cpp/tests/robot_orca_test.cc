@@ -1,0 +1,99 @@
+// The robot's planner (robot_orca.h): the RVO2 property it relies on, and that CrowdEnv's
+// obs-orca action is the planner's on what the env exposes (an align test).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "pas/crowd.h"
+#include "pas/orca.h"
+#include "pas/robot_orca.h"
+
+using namespace pas;
+
+namespace {
+
+using OV = orca::Vector2<double>;
+
+// Agent 0's new velocity among three others whose speed limits and preferred velocities are
+// `max_speed` and `pref` times their velocity.
+OV robot_velocity_with(double max_speed, double pref) {
+  orca::AgentParams<double> p;
+  p.radius = 0.46;
+  p.max_speed = 2.0;
+  orca::Simulator<double> sim(0.25, p);
+  sim.add_agent(OV(0.0, 0.0), p, OV(0.8, 0.3));
+  sim.set_agent_pref_velocity(0, OV(1.4, 1.4));
+  const OV at[] = {{1.2, 0.9}, {0.4, 1.6}, {2.5, -0.3}};
+  const OV vel[] = {{-0.7, -0.4}, {0.2, -1.1}, {-1.3, 0.2}};
+  for (int k = 0; k < 3; ++k) {
+    orca::AgentParams<double> q = p;
+    q.radius = 0.31 + 0.05 * k;
+    q.max_speed = max_speed;
+    sim.add_agent(at[k], q, vel[k]);
+    sim.set_agent_pref_velocity(static_cast<std::size_t>(k) + 1, pref * vel[k]);
+  }
+  sim.do_step();
+  return sim.agent_velocity(0);
+}
+
+}  // namespace
+
+TEST(RobotOrcaTest, NeighboursSpeedLimitsAndPreferencesDoNotChangeTheRobot) {
+  // In RVO2 an agent's new velocity depends on its neighbours' positions, velocities and radii
+  // only: the robot side may give people any speed limit (robot_orca.h, OrcaPerson).
+  const OV base = robot_velocity_with(1.5, 1.0);
+  ASSERT_GT(std::hypot(base.x - 1.4, base.y - 1.4), 0.1) << "the neighbours must matter";
+  for (double max_speed : {0.0, 1e-3, 0.5, 2.0, 50.0})
+    for (double pref : {0.0, 1.0, -3.0}) {
+      const OV v = robot_velocity_with(max_speed, pref);
+      EXPECT_EQ(v.x, base.x) << max_speed << " " << pref;
+      EXPECT_EQ(v.y, base.y) << max_speed << " " << pref;
+    }
+}
+
+TEST(RobotOrcaAlignTest, EnvObsOrcaIsThePlannerOnTheDetectionsAndTrackedVelocities) {
+  for (Kinematics kin : {Kinematics::kHolonomic, Kinematics::kUnicycle}) {
+    EnvParams p;
+    p.scenario.kinematics = kin;
+    RobotOrcaParams o;
+    o.pref_speed = kin == Kinematics::kUnicycle ? 0.5 : 2.0;
+    if (kin == Kinematics::kUnicycle) p.scenario.robot_max_speed = 0.5;
+    CrowdEnv env(p);
+    env.reset(1003);
+    int with_people = 0;
+    for (int t = 0; t < 40 && env.step_count() == t; ++t) {
+      std::vector<OrcaPerson> people;
+      for (const Detection& d : env.detections())
+        people.push_back({d.disk, env.observed_velocities()[d.id]});
+      with_people += !people.empty();
+      const RobotOrcaState robot{env.robot_position(), env.robot_velocity(), env.robot_heading(),
+                                 env.robot_speed_command()};
+      const Vec2 mine = robot_orca_action(o, RobotOrcaBody::of(p.scenario), robot, env.goal(),
+                                          true, people);
+      const Vec2 a = env.orca_action(false, o);
+      ASSERT_EQ(mine, a) << "step " << t;
+      env.step(a.x(), a.y());
+    }
+    EXPECT_GT(with_people, 10);
+  }
+}
+
+TEST(RobotOrcaTest, BodyValidationNamesTheField) {
+  RobotOrcaBody b;
+  b.validate();
+  b.max_speed = 0.0;
+  EXPECT_THROW(
+      {
+        try {
+          b.validate("prior.");
+        } catch (const std::invalid_argument& e) {
+          EXPECT_NE(std::string(e.what()).find("prior.robot_max_speed"), std::string::npos);
+          throw;
+        }
+      },
+      std::invalid_argument);
+  b = RobotOrcaBody();
+  b.radius_pad = std::nan("");
+  EXPECT_THROW(b.validate(), std::invalid_argument);
+}
