@@ -54,6 +54,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     del d["env"]["scenario"]["robot_visible"]
     del d["pretrain"]["init"]
     del d["model"]["state_frame"]
+    del d["model"]["prior"]
     for key in ("imitation", "imitation_coef", "imitation_frac"):
         del d["ppo"][key]
     for key in ("layout", "corridor_width", "corridor_length", "corner_arm_width",

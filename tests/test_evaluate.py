@@ -152,8 +152,8 @@ class FakeAgent:
     def initial_state(self, n):
         return np.zeros((n, 3), np.float32)
 
-    def act(self, obs, hidden, episode_start, deterministic=True):
-        assert deterministic
+    def act(self, obs, hidden, episode_start, deterministic=True, prior=None):
+        assert deterministic and prior is None  # no model.prior in these configs
         self.starts.append(np.asarray(episode_start).copy())
         hidden = np.where(np.asarray(episode_start)[:, None], 0.0, hidden + 1.0)
         d = -obs["state"][:, :2]

@@ -282,6 +282,12 @@ class ModelConfig:
                            "(the FE methods' encoder) that only the RL losses train, beside the "
                            "VAE latent; with ppo.rl_trains_encoder false the latent stays the "
                            "PaS estimate's and the CNN carries what the RL needs (VAE encoders)")
+    prior: str = _f("", "a model-based robot the policy corrects (ours): obs-orca = the action "
+                    "mean is obs-orca's action in the same state (its preimage under the squash) "
+                    "plus the network's output, which starts at 0, so the untrained mean policy "
+                    "is obs-orca; on the robot the driver computes obs-orca's action (without "
+                    "walls: one trained with walls is not exported; docs/deployment.md); '' = "
+                    "none (paper). models/policy.py", choices=("", "obs-orca"))
 
 
 @dataclass

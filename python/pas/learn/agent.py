@@ -24,10 +24,12 @@ import torch
 
 from pas.config import Config, ConfigError, load_config
 from pas.eval.episodes import run_episodes, success_summary
-from pas.learn.models import GTVAE, OnRobotPolicy, RecurrentActorCritic, build_model, input_channels
+from pas.learn.models import (GTVAE, OnRobotPolicy, OnRobotPriorPolicy, RecurrentActorCritic,
+                              build_model, input_channels)
 from pas.learn.models.vae import GRID_SIZE
 from pas.learn.ppo.storage import grid_to_float, to_device
 from pas.resources import find_data
+from pas.sim.orca_policy import OrcaPolicy
 
 __all__ = ["Agent", "configure_torch", "AgentPolicy", "validation_scores", "largest_divisor",
            "build_agent", "load_agent", "resolve_device", "load_gt_vae_weights", "resolve_path",
@@ -62,11 +64,13 @@ def resolve_device(name: str = "auto") -> torch.device:
 
 
 def resolve_path(path: str, base_dir: str | Path | None) -> Path:
-    """A relative path is looked up beside `base_dir` first (a run folder), then from the cwd."""
+    """A relative path is looked up beside `base_dir` first (a run folder), then from the cwd,
+    then among the shipped files (``find_data``: ``docs/results/pas_vae_turtlebot/gt_vae.pt``
+    works from any folder)."""
     p = Path(path)
     if not p.is_absolute() and base_dir is not None and (Path(base_dir) / p).exists():
         return Path(base_dir) / p
-    return p
+    return find_data(p)
 
 
 def load_gt_vae_weights(gt_vae: GTVAE, path: str | Path) -> dict:
@@ -113,16 +117,23 @@ class Agent:
 
     @torch.no_grad()
     def act(self, obs: dict, hidden: torch.Tensor, episode_start: np.ndarray,
-            deterministic: bool = True) -> tuple[np.ndarray, torch.Tensor]:
+            deterministic: bool = True, prior: np.ndarray | None = None
+            ) -> tuple[np.ndarray, torch.Tensor]:
         """Actions (N, 2) float32 desired velocities and the new hidden state.
 
         episode_start (N,) bool: the observation begins an episode, the hidden state is reset.
         deterministic: latent mean and action mean (evaluation); false samples both.
+        prior (N, 2): obs-orca's actions in these states (``env.orca_actions(False, ...)``),
+        required by a policy that corrects obs-orca (``model.prior``).
         """
         self.model.eval()
         start = to_device(np.asarray(episode_start, np.float32), self.device)
-        out = self.model.step(self._grid(obs), self._state(obs), hidden.to(self.device), start,
-                              deterministic=deterministic)
+        state = self._state(obs)
+        u = None
+        if prior is not None:
+            u = self.model.sample_of(to_device(np.asarray(prior, np.float32), self.device), state)
+        out = self.model.step(self._grid(obs), state, hidden.to(self.device), start,
+                              deterministic=deterministic, prior=u)
         return out["action"].cpu().numpy().astype(np.float32), out["hidden"]
 
     @torch.no_grad()
@@ -138,9 +149,10 @@ class Agent:
         return self.model.decode(mu)[:, 0].cpu().numpy().astype(np.float32)
 
     def on_robot_module(self) -> torch.nn.Module:
-        """The deterministic on-robot computation (see ``OnRobotPolicy``), scriptable."""
+        """The deterministic on-robot computation (see ``OnRobotPolicy``; a policy that corrects
+        obs-orca: ``OnRobotPriorPolicy``, with obs-orca's action as a fourth input), scriptable."""
         self.model.eval()
-        return OnRobotPolicy(self.model).eval()
+        return (OnRobotPriorPolicy if self.model.prior else OnRobotPolicy)(self.model).eval()
 
 
 class AgentPolicy:
@@ -151,12 +163,16 @@ class AgentPolicy:
         self.agent = agent
         self.hidden = None
         self.has_decoder = None  # known after the first decode
+        prior = agent.config.model.prior
+        self.prior = OrcaPolicy(prior, agent.config) if prior else None
 
     def reset(self, num_envs: int) -> None:
         self.hidden = self.agent.initial_state(num_envs)
 
     def act(self, env, obs: dict, episode_start: np.ndarray) -> np.ndarray:
-        actions, self.hidden = self.agent.act(obs, self.hidden, episode_start, deterministic=True)
+        prior = None if self.prior is None else self.prior.act(env, obs, episode_start)
+        actions, self.hidden = self.agent.act(obs, self.hidden, episode_start, deterministic=True,
+                                              prior=prior)
         return np.ascontiguousarray(np.asarray(actions, np.float32))
 
     def decode(self, obs: dict) -> np.ndarray | None:

@@ -48,6 +48,8 @@ class RolloutCollector:
         # ppo.imitation: the teacher robot whose action in each state is stored beside the
         # policy's (the gt-orca / obs-orca baseline)
         self.teacher = OrcaPolicy(cfg.ppo.imitation, cfg) if cfg.ppo.imitation else None
+        # model.prior: the robot whose action the policy's mean corrects, stored per step
+        self.prior = OrcaPolicy(cfg.model.prior, cfg) if cfg.model.prior else None
         # the frozen GT-VAE's PaS target of every G_t computed as it is stored (the actor thread
         # of async collection) instead of in compute_advantages
         self.targets_while_acting = False
@@ -107,7 +109,12 @@ class RolloutCollector:
                 storage.gt_latent[step].copy_(model.gt_latent(grid_to_float(storage.gt[step])))
         storage.hidden[step].copy_(self.hidden)
         storage.episode_start[step].copy_(self.episode_start)
-        acted = model.step(grid_to_float(grid_codes), state, self.hidden, self.episode_start)
+        prior = None
+        if self.prior is not None:
+            prior = self._orca_u(self.prior, model, state)
+            storage.prior[step].copy_(prior)
+        acted = model.step(grid_to_float(grid_codes), state, self.hidden, self.episode_start,
+                           prior=prior)
         self.hidden = acted["hidden"]
         storage.actions[step].copy_(acted["raw_action"])  # what the PPO pass evaluates
         storage.logprobs[step].copy_(acted["logprob"])
@@ -116,16 +123,15 @@ class RolloutCollector:
         if self.gaussian:
             storage.noise[step].copy_(acted["noise"])
         if storage.teacher is not None:
-            storage.teacher[step].copy_(self._teacher_u(model, state))
+            if self.teacher is None:
+                raise ValueError("the storage keeps a teacher's actions but ppo.imitation is ''")
+            storage.teacher[step].copy_(self._orca_u(self.teacher, model, state))
         return acted["action"].cpu().numpy()
 
-    def _teacher_u(self, model, state: torch.Tensor) -> torch.Tensor:
-        """The teacher's action in the envs' current states, as the distribution's sample."""
-        if self.teacher is None:
-            raise ValueError("the storage keeps a teacher's actions but ppo.imitation is ''")
-        a = to_device(self.teacher.act(self.envs, self.obs, None), self.device, torch.float32)
-        squash = model.action_squash
-        return a if squash is None else squash.preimage(a, state)
+    def _orca_u(self, robot: OrcaPolicy, model, state: torch.Tensor) -> torch.Tensor:
+        """`robot`'s action in the envs' current states, as the distribution's sample."""
+        a = to_device(robot.act(self.envs, self.obs, None), self.device, torch.float32)
+        return model.sample_of(a, state)
 
     def _record(self, model, storage: RolloutStorage, step: int, obs, reward, term, trunc, info,
                 actions: np.ndarray) -> None:

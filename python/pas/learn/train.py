@@ -162,6 +162,7 @@ def new_storage(cfg: Config, model, device: torch.device) -> RolloutStorage:
     return RolloutStorage(cfg.ppo.num_steps, cfg.ppo.num_envs, (model.in_channels, size, size),
                           model.state_dim, model.rnn_hidden, latent_dim=model.latent_dim,
                           reads_dim=model.reads_dim, teacher=bool(cfg.ppo.imitation),
+                          prior=bool(cfg.model.prior),
                           gaussian=vae, gt_shape=(1, size, size) if vae else None,
                           grid_dtype=torch.uint8 if cfg.env.grid_dtype == "uint8"
                           else torch.float16, device=device)

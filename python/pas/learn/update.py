@@ -140,7 +140,7 @@ class PPOUpdate:
         ev = model.evaluate(grids, batch["state"], batch["hidden0"], batch["episode_start"],
                             batch["actions"], batch["noise"],
                             latents=None if run_encoder else batch["latents"],
-                            detach_latent=not ppo.rl_trains_encoder)
+                            detach_latent=not ppo.rl_trains_encoder, prior=batch.get("prior"))
         pg_loss, pstats = policy_loss(ev["logprob"], batch["logprobs"], batch["advantages"],
                                       ppo.clip_coef)
         v_loss = value_loss(ev["value"], batch["values"], batch["returns"], ppo.clip_coef,

@@ -6,14 +6,14 @@ from __future__ import annotations
 from pas.config import Config, ConfigError
 from pas.learn.models.actions import LimitSquash, squash_for
 from pas.learn.models.encoders import CNNFeatureExtractor, PaSEncoder
-from pas.learn.models.policy import OnRobotPolicy, RecurrentActorCritic
+from pas.learn.models.policy import OnRobotPolicy, OnRobotPriorPolicy, RecurrentActorCritic
 from pas.learn.models.state import RobotFrame
 from pas.learn.models.vae import GTVAE, Decoder, GaussianEncoder, elbo_loss, gaussian_kl
 
 __all__ = ["GTVAE", "Decoder", "GaussianEncoder", "PaSEncoder", "CNNFeatureExtractor",
-           "RecurrentActorCritic", "OnRobotPolicy", "METHOD_MODELS", "build_model",
-           "input_channels", "state_dim", "elbo_loss", "gaussian_kl", "check_method", "LimitSquash",
-           "squash_for"]
+           "RecurrentActorCritic", "OnRobotPolicy", "OnRobotPriorPolicy", "METHOD_MODELS",
+           "build_model", "input_channels", "state_dim", "elbo_loss", "gaussian_kl",
+           "check_method", "LimitSquash", "squash_for"]
 
 # method -> (model.encoder, model.grid_input, model.sequence) of the paper's table.
 METHOD_MODELS = {
@@ -84,4 +84,5 @@ def build_model(cfg: Config) -> RecurrentActorCritic:
                                 actor_hidden=m.actor_hidden, critic_hidden=m.critic_hidden,
                                 gt_vae=gt_vae, rl_encoder=rl_encoder,
                                 action_squash=squash_for(cfg),
-                                state_frame=RobotFrame() if m.state_frame == "robot" else None)
+                                state_frame=RobotFrame() if m.state_frame == "robot" else None,
+                                prior=bool(m.prior))

@@ -9,6 +9,15 @@
     (``model.action_dist: squashed``: the sample u is mapped inside the robot's limits by
     ``action_squash``, with the exact log-probability of the applied action; models/actions.py)
 
+With ``prior`` (``model.prior: obs-orca``, ours) the policy corrects a model-based robot: the
+action mean is p + the actor's output, p the distribution's sample that gives obs-orca's action in
+the same state (``LimitSquash.preimage``; the env's action itself without a squash), which the
+caller computes and passes to ``step`` / ``evaluate``. The last actor layer starts at zero and
+log_std at log 0.3 (``PRIOR_INIT_STD``), so the untrained mean policy is obs-orca and the first
+rollouts explore near it. p is a function of the state, so the PPO ratio stays exact; the critic
+does not read it. On the robot the driver computes obs-orca's action and sends it with every
+observation; the exported module (``OnRobotPriorPolicy``) takes it as a fourth input.
+
 With ``rl_encoder`` (``model.rl_features``) the policy reads [c, z] instead of z: c (N, 128) the
 same grids through a CNN of its own that only the RL losses train, beside the VAE latent. The
 policy's input x (``reads``) is what the rollout stores for the epochs that skip the encoders.
@@ -31,6 +40,7 @@ statistics never drift.
 
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import torch
@@ -40,9 +50,11 @@ from torch.nn import functional as F
 from pas.learn.models.actions import LimitSquash
 from pas.learn.models.vae import GTVAE, init_orthogonal
 
-__all__ = ["RecurrentActorCritic", "OnRobotPolicy", "ACTION_DIM"]
+__all__ = ["RecurrentActorCritic", "OnRobotPolicy", "OnRobotPriorPolicy", "ACTION_DIM",
+           "PRIOR_INIT_STD"]
 
 ACTION_DIM = 2
+PRIOR_INIT_STD = 0.3  # with a prior: the exploration std (of u) at the start
 
 
 def _mlp(sizes, act=nn.Tanh) -> nn.Sequential:
@@ -66,8 +78,9 @@ class RecurrentActorCritic(nn.Module):
                  critic_hidden=(128, 32), init_log_std: float = 0.0,
                  gt_vae: Optional[GTVAE] = None, rl_encoder: Optional[nn.Module] = None,
                  action_squash: Optional[LimitSquash] = None,
-                 state_frame: Optional[nn.Module] = None):
+                 state_frame: Optional[nn.Module] = None, prior: bool = False):
         super().__init__()
+        self.prior = bool(prior)
         self.encoder = encoder
         self.rl_encoder = rl_encoder
         self.action_squash = action_squash
@@ -93,6 +106,10 @@ class RecurrentActorCritic(nn.Module):
         self.critic = _mlp([rnn_hidden, *critic_hidden])
         self.critic_linear = init_orthogonal(nn.Linear(critic_hidden[-1], 1))
         self.action_mean = init_orthogonal(nn.Linear(actor_hidden, ACTION_DIM), gain=1.0)
+        if self.prior:  # the mean starts at the prior's action
+            nn.init.zeros_(self.action_mean.weight)
+            nn.init.zeros_(self.action_mean.bias)
+            init_log_std = math.log(PRIOR_INIT_STD)
         self.log_std = nn.Parameter(torch.full((ACTION_DIM,), float(init_log_std)))
         self.gt_vae = gt_vae
         if gt_vae is not None:
@@ -187,9 +204,23 @@ class RecurrentActorCritic(nn.Module):
         """V from f (B, H)."""
         return self.critic_linear(self.critic(f)).squeeze(-1)
 
-    def heads(self, f: torch.Tensor):
-        """f (B, H) -> (action mean (B, 2), value (B,))."""
-        return self.action_mean(self.actor(f)), self.critic_value(f)
+    def heads(self, f: torch.Tensor, prior: Optional[torch.Tensor] = None):
+        """f (B, H) and the prior's sample p (B, 2) (``prior`` models) -> (action mean (B, 2),
+        value (B,))."""
+        mean = self.action_mean(self.actor(f))
+        if self.prior:
+            if prior is None:
+                raise ValueError("this policy corrects obs-orca (model.prior): pass obs-orca's "
+                                 "action in each state as prior")
+            mean = mean + prior
+        return mean, self.critic_value(f)
+
+    def sample_of(self, action: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """The distribution's sample (N, 2) that gives the env's `action` (N, 2) in `state`: its
+        preimage under the squash (``LimitSquash.preimage``), the action itself unsquashed. How a
+        prior's or a teacher's action enters the policy."""
+        squash = self.action_squash
+        return action if squash is None else squash.preimage(action, state)
 
     def distribution(self, mean: torch.Tensor) -> torch.distributions.Normal:
         return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
@@ -197,15 +228,16 @@ class RecurrentActorCritic(nn.Module):
     # ---- acting and the PPO pass ----------------------------------------------------------------
 
     def step(self, grid: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
-             episode_start: torch.Tensor, deterministic: bool = False) -> dict:
+             episode_start: torch.Tensor, deterministic: bool = False,
+             prior: Optional[torch.Tensor] = None) -> dict:
         """One acting step for a batch of envs. Returns action (the env's), raw_action (the
         distribution's sample, what the PPO pass evaluates; the action itself unless squashed),
         logprob (of the applied action), value, hidden, noise, the latent mean mu and sample z,
-        and x, the policy's input."""
+        and x, the policy's input. prior (N, 2): the prior's sample (``prior`` models)."""
         z, mu, logvar, noise = self.latent(grid, deterministic=deterministic)
         x = self.reads(grid, z)
         f, h = self.core(x, state, hidden, episode_start)
-        mean, value = self.heads(f)
+        mean, value = self.heads(f, prior)
         dist = self.distribution(mean)
         raw = mean if deterministic else dist.sample()
         logprob = dist.log_prob(raw).sum(-1)
@@ -225,7 +257,8 @@ class RecurrentActorCritic(nn.Module):
     def evaluate(self, grid: torch.Tensor, state: torch.Tensor, hidden0: torch.Tensor,
                  episode_start: torch.Tensor, actions: torch.Tensor,
                  noise: Optional[torch.Tensor] = None,
-                 latents: Optional[torch.Tensor] = None, detach_latent: bool = False) -> dict:
+                 latents: Optional[torch.Tensor] = None, detach_latent: bool = False,
+                 prior: Optional[torch.Tensor] = None) -> dict:
         """Re-runs whole sequences for the PPO loss.
 
         grid (T, B, C, H, W), state (T, B, S), hidden0 (B, H) the hidden state before step 0,
@@ -236,6 +269,7 @@ class RecurrentActorCritic(nn.Module):
         skipped (no RL gradient reaches them) and z, mu, logvar come back as None.
         detach_latent: the policy acts on z as given (no RL gradient reaches the encoder); z, mu
         and logvar still come back with theirs for the auxiliary losses.
+        prior (T, B, 2): the prior's sample stored while acting (``prior`` models).
         Returns logprob, entropy, value (T, B), the action mean (T, B, 2) and z, mu, logvar
         (T*B, L) for the auxiliary losses.
         """
@@ -249,7 +283,8 @@ class RecurrentActorCritic(nn.Module):
             z = mu = logvar = None
             zs = latents
         feats = self.sequence_features(zs, state, hidden0, episode_start)
-        mean, value = self.heads(feats.reshape(T * B, -1))
+        mean, value = self.heads(feats.reshape(T * B, -1),
+                                 None if prior is None else prior.reshape(T * B, -1))
         dist = self.distribution(mean)
         raw = actions.reshape(T * B, -1)
         logprob = dist.log_prob(raw).sum(-1)
@@ -280,11 +315,15 @@ class OnRobotPolicy(nn.Module):
     ``model.action_dist: squashed`` the action is already inside them (models/actions.py).
     The last ``in_channels`` frames of `grid` are used (1 for the single-frame methods). The
     caller resets `hidden` to zeros at the start of an episode. Shares the agent's parameters and
-    runs in eval mode (BatchNorm with running statistics, latent mean).
+    runs in eval mode (BatchNorm with running statistics, latent mean). A policy that corrects
+    obs-orca (``model.prior``) takes obs-orca's action as a fourth input: ``OnRobotPriorPolicy``.
     """
 
     def __init__(self, model: RecurrentActorCritic):
         super().__init__()
+        if model.prior and not isinstance(self, OnRobotPriorPolicy):
+            raise ValueError("a policy that corrects obs-orca (model.prior) takes obs-orca's "
+                             "action as an input: OnRobotPriorPolicy (Agent.on_robot_module)")
         self.in_channels = model.in_channels
         self.encoder = model.encoder
         self.rl_encoder = model.rl_encoder
@@ -298,8 +337,9 @@ class OnRobotPolicy(nn.Module):
         self.action_squash = model.action_squash
         self.eval()
 
-    def forward(self, grid: torch.Tensor, state: torch.Tensor,
-                hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def mean(self, grid: torch.Tensor, state: torch.Tensor,
+             hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The actor's mean output (before a prior and the squash) and the new hidden state."""
         c = self.in_channels
         x = grid[:, grid.shape[1] - c:]
         z = self.encoder(x)[0]
@@ -307,7 +347,32 @@ class OnRobotPolicy(nn.Module):
             z = torch.cat([self.rl_encoder(x)[0], z], dim=1)
         u = F.relu(self.rnn_in(torch.cat([self.state_embed(self.state_frame(state)), z], dim=1)))
         out, h = self.gru(u.unsqueeze(0), hidden.unsqueeze(0))
-        action = self.action_mean(self.actor(self.rnn_out(out[0])))
+        return self.action_mean(self.actor(self.rnn_out(out[0]))), h[0]
+
+    def forward(self, grid: torch.Tensor, state: torch.Tensor,
+                hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        action, h = self.mean(grid, state, hidden)
         if self.action_squash is not None:
             action = self.action_squash(action, state)
-        return action, h[0]
+        return action, h
+
+
+class OnRobotPriorPolicy(OnRobotPolicy):
+    """``OnRobotPolicy`` of a policy that corrects obs-orca (``model.prior``).
+
+    forward(grid, state, hidden, prior (1, 2) obs-orca's action in this state in the env's units:
+    holonomic the desired velocity (vx, vy) [m/s], unicycle (dv [m/s], dtheta [rad]); on the
+    robot observation_t.obs_orca_action) -> (action, new hidden): the mean is the prior's sample
+    (``LimitSquash.preimage``, as ``Agent.act`` computes it; the action itself without a squash)
+    plus the actor's output, then the squash.
+    """
+
+    def forward(self, grid: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
+                prior: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        action, h = self.mean(grid, state, hidden)
+        if self.action_squash is not None:
+            action = action + self.action_squash.preimage(prior, state)
+            action = self.action_squash(action, state)
+        else:
+            action = action + prior
+        return action, h

@@ -46,12 +46,13 @@ class RolloutStorage:
     grid_shape: (C, H, W) of the encoder input; gt_shape: (1, H, W) when the estimation loss
     needs G_t, else None; latent_dim: size of the stored latent noise and PaS target;
     reads_dim: size of the stored policy inputs (the model's ``reads_dim``, 0: none);
-    teacher: store a teacher's action per step (``ppo.imitation``).
+    teacher: store a teacher's action per step (``ppo.imitation``); prior: the prior's
+    (``model.prior``), both as the distribution's sample.
     """
 
     def __init__(self, num_steps: int, num_envs: int, grid_shape, state_dim: int,
                  rnn_hidden: int, latent_dim: int = 0, gaussian: bool = False, gt_shape=None,
-                 reads_dim: int = 0, teacher: bool = False,
+                 reads_dim: int = 0, teacher: bool = False, prior: bool = False,
                  grid_dtype: torch.dtype = torch.uint8, device: str | torch.device = "cpu"):
         T, N = num_steps, num_envs
         z = dict(device=device)
@@ -74,6 +75,7 @@ class RolloutStorage:
         self.gt_latent = torch.zeros((T, N, latent_dim), **z) if gaussian else None
         # ppo.imitation: the teacher's action in each state, as the distribution's sample u
         self.teacher = torch.zeros((T, N, 2), **z) if teacher else None
+        self.prior = torch.zeros((T, N, 2), **z) if prior else None
         self.advantages = torch.zeros((T, N), **z)
         self.returns = torch.zeros((T, N), **z)
         self.last_value = torch.zeros(N, **z)  # V of the observation after the last step
@@ -105,7 +107,7 @@ class RolloutStorage:
         perm = torch.randperm(N * chunks, generator=generator).to(self.grid.device)
         offsets = torch.arange(L, device=self.grid.device).unsqueeze(1)
         names = ("grid", "gt", "state", "episode_start", "actions", "logprobs", "values",
-                 "advantages", "returns", "noise", "gt_latent", "latents", "teacher")
+                 "advantages", "returns", "noise", "gt_latent", "latents", "teacher", "prior")
         for idx in perm.view(num_minibatches, -1):
             if chunks == 1:  # whole rollouts: every step of the envs idx
                 rows, env, mb = slice(None), idx, {"hidden0": self.hidden[0, idx]}
