@@ -46,7 +46,8 @@ def bench_inference(model: Path, calls: int) -> dict:
     r.warm_up(20)
     rng = np.random.default_rng(0)
     o = M.types.observation_t()
-    o.utime, o.seq, o.schema_version, o.episode_id, o.kinematics = 1, 1, 1, 1, r.kin_code
+    o.utime, o.seq, o.schema_version, o.episode_id, o.kinematics = 1, 1, M.SCHEMA_VERSION, 1, \
+        r.kin_code
     o.time_step, o.resolution = r.time_step, r.resolution
     o.num_frames, o.rows, o.cols = r.frames, r.rows, r.cols
     o.num_cells = r.frames * r.rows * r.cols

@@ -20,12 +20,14 @@ base_frame: base_link                   # robot body; pose = TF map -> base_link
 
 # ---- policy input -------------------------------------------------------------------------------
 # The driver builds the grid the policy was trained on: with `model` set (the launch files pass
-# the same file as pas.infer's --model), kinematics, time step, frames, grid size, resolution and
-# field of view and the laser layout come from the model's metadata (metadata.json inside the
-# TorchScript archive, written by pas.export). A parameter below that is set (uncommented, or
-# given by a launch file) must then agree with the model, else pas_driver refuses to start with
-# one line naming each mismatch. Without `model`, the values are these defaults (DriverParams)
-# and only pas.infer checks them (it refuses mismatching observations and logs why).
+# the same file as pas.infer's --model), kinematics, time step, frames, grid size, resolution,
+# field of view and axes and the laser layout come from the model's metadata (metadata.json
+# inside the TorchScript archive, written by pas.export). A parameter below that is set
+# (uncommented, or given by a launch file) must then agree with the model, else pas_driver
+# refuses to start with one line naming each mismatch. Without `model`, the values are these
+# defaults (DriverParams) and only pas.infer checks them, and only some: it refuses observations
+# of another kinematics, time step, frame count, size or resolution and logs why; the axes, the
+# field of view and the laser layout are not in the message.
 model: ""                               # TorchScript policy file written by python -m pas.export
 # kinematics: unicycle                  # unicycle (v, omega) or holonomic (vx, vy)
 # time_step: 0.25                       # observation period = policy control period [s]
@@ -33,6 +35,9 @@ model: ""                               # TorchScript policy file written by pyt
 # grid_size: 100                        # cells per side (e.g. 50 for a 0.2 m preset)
 # grid_resolution: 0.1                  # [m per cell] (e.g. 0.2)
 # grid_fov_radius: 3.0                  # cells beyond this range are unknown [m]
+# grid_heading_aligned: false           # false: grid in the map's axes (paper); true: in the
+                                        # robot's (base_link's) axes, each frame in the heading
+                                        # of its own time, as env.grid.heading_aligned builds it
 # grid_num_beams: 1440                  # the grid builder's beams; incoming scans are resampled
 # grid_range_max: 25.0                  # [m]
 
@@ -53,6 +58,29 @@ detector_jump_distance: 0.15            # split clusters at larger gaps [m]
 detector_min_points: 3                  # smaller clusters are noise
 detector_min_width: 0.05                # [m]
 detector_max_width: 0.9                 # wider clusters are walls or groups [m]
+
+# ---- obs-orca's action (observation_t.obs_orca_action) ------------------------------------------
+# Sent with every observation: the simulator's model-based robot (obs-orca) computed by the driver
+# from its own inputs (cpp/ros/include/pas_ros/obs_orca.h): the robot's ORCA (the core's planner,
+# pas::robot_orca_action) among this observation's detections, each a disk of person_radius with
+# the velocity of the tracker below, heading for the goal, without walls (the driver knows no
+# polygons). pas.infer gives it to a policy that corrects obs-orca (model.prior) as its prior.
+# With `model` set to such a policy, the values of the obs-orca it was trained with come from the
+# model's metadata (its config's robot_orca and env.scenario) and one set here must agree, as
+# the geometry above; otherwise these (DriverParams' defaults, the Turtlebot's) are used.
+# robot_orca_neighbor_dist: 10.0        # robot_orca.neighbor_dist: people considered within [m]
+# robot_orca_max_neighbors: 10          # robot_orca.max_neighbors: the nearest this many
+# robot_orca_time_horizon: 5.0          # robot_orca.time_horizon [s]
+# robot_orca_time_horizon_obst: 5.0     # robot_orca.time_horizon_obst [s]
+# robot_orca_safety_space: 0.15         # robot_orca.safety_space: added to every radius [m]
+# robot_orca_pref_speed: 0.5            # robot_orca.pref_speed: towards the goal [m/s]
+# robot_radius: 0.3                     # env.scenario.robot_radius [m]
+# orca_radius_pad: 0.01                 # env.scenario.orca_radius_pad: added to every radius [m]
+# robot_max_speed: 0.5                  # env.scenario.robot_max_speed: ORCA's speed limit [m/s]
+tracker_gate: 0.75                      # a detection is the same person as one of the observation
+                                        # before within this distance, nearest pairs first [m]:
+                                        # twice a 1.5 m/s walker's 0.25 s step; velocity =
+                                        # displacement / time_step, zero for a first sighting
 
 # ---- safety gate ---------------------------------------------------------------------------------
 # Limits are about twice the policy's own (0.4 m/s^2 from dv 0.1 per 0.25 s) so that the gate

@@ -14,9 +14,11 @@
      "2D Nav Goal" or `rostopic pub -1 /move_base_simple/goal geometry_msgs/PoseStamped
      "{header: {frame_id: map}, pose: {position: {x: 2.0, y: 1.0}, orientation: {w: 1.0}}}"`.
      A scenario with walls: config:=$PWD/configs/corridor.yaml (or corner.yaml, or any
-     configuration file of the project's) makes the fake robot play that file's env.scenario,
-     env.laser and env.detector as python -m pas.evaluate plays a config file (docs/walls.md,
-     "On the robot"); the driver paints the scan's wall returns into the grid.
+     configuration file of the project's, or a run folder's config.yaml) makes the fake robot
+     play that file's env.scenario, env.laser and env.detector as python -m pas.evaluate plays a
+     config file (docs/walls.md, "On the robot"); the driver paints the scan's wall returns into
+     the grid. The file's grid side (env.grid, heading_aligned among it, and obs_frames) is the
+     driver's, which takes it from the model's metadata, not from the file.
 
      roslaunch's ros-args option lists every argument with its default. -->
 <launch>
@@ -39,6 +41,7 @@
   <arg name="max_linear_speed" default="$(eval 2.0 if holonomic else 0.5)" doc="driver and fake robot speed limit [m/s] (default 2.0 holonomic, 0.5 unicycle)"/>
   <arg name="max_linear_accel" default="$(eval 2.0 if holonomic else 0.8)" doc="driver acceleration limit [m/s^2] (default 2.0 holonomic, 0.8 unicycle)"/>
   <arg name="person_radius" default="$(eval 0.35 if holonomic else 0.3)" doc="disk the driver paints per detection [m] (default 0.35 holonomic, 0.3 unicycle)"/>
+  <arg name="robot_orca_pref_speed" default="$(eval 2.0 if holonomic else 0.5)" doc="preferred speed of the driver's obs-orca action (observation_t.obs_orca_action), config robot_orca.pref_speed [m/s] (default 2.0 holonomic, 0.5 unicycle, the presets'); passed only without a model: a policy that corrects obs-orca brings its own"/>
 
   <node if="$(arg with_hub)" pkg="pas_ros" type="pas_lcm_hub" name="lcm_hub"
         args="$(arg lcm_port)" required="true"/>
@@ -70,6 +73,10 @@
     <param name="max_linear_speed" value="$(arg max_linear_speed)"/>
     <param name="max_linear_accel" value="$(arg max_linear_accel)"/>
     <param name="person_radius" value="$(arg person_radius)"/>
+    <!-- obs-orca's values of the scenario the fake robot plays; a model brings those it was
+         trained with (launch/driver_params.yaml) -->
+    <param if="$(eval model == '')" name="robot_max_speed" value="$(arg max_linear_speed)"/>
+    <param if="$(eval model == '')" name="robot_orca_pref_speed" value="$(arg robot_orca_pref_speed)"/>
     <param name="latency_log" value="$(arg latency_log)"/>
     <remap from="detections" to="dr_spaam_detections"/>
   </node>

@@ -86,7 +86,8 @@ def test_export_metadata_carries_the_grid_geometry(model50):
 
 def _obs(seq, rows, resolution):
     o = M.types.observation_t()
-    o.utime, o.seq, o.schema_version, o.episode_id = 1_000_000 + seq * 250_000, seq, 1, 1
+    o.utime, o.seq, o.schema_version, o.episode_id = 1_000_000 + seq * 250_000, seq, \
+        M.SCHEMA_VERSION, 1
     o.kinematics = M.KIN_HOLONOMIC
     o.x, o.y, o.goal_x, o.goal_y = 3.0, 4.0, 0.0, 0.0
     o.time_step, o.resolution = 0.25, resolution

@@ -69,10 +69,8 @@ PLAN = {
         Step("run", "--parity-steps 4", expect=r"wrote turtlebot\.ts"),
     "roslaunch pas_ros turtlebot2i.launch model:=$PWD/turtlebot.ts":
         Step("serve", "lcm_port:={lcm_port}", ready=TB_LAUNCH_READY),
-    "python -m pas.pretrain --config configs/gt_vae_fast.yaml --config configs/turtlebot.yaml "
-    "--out runs/gt_vae_tb": Step("run", TINY_PRETRAIN),
-    "python -m pas.train --config configs/quick_fast.yaml --config configs/turtlebot.yaml --out "
-    "runs/turtlebot --set ppo.gt_vae=runs/gt_vae_tb/gt_vae.pt": Step("run", TINY_TRAIN),
+    "python -m pas.train --config configs/quick_fast.yaml --config configs/turtlebot.yaml "
+    "--config configs/turtlebot_prior.yaml --out runs/turtlebot": Step("run", TINY_TRAIN),
     "python -m pas.select --run runs/turtlebot --threads 1": Step("run", "--episodes 4"),
     "python -m pas.export --checkpoint runs/turtlebot --out policy.ts":
         Step("run", "--parity-steps 4", expect=r"wrote policy\.ts"),

@@ -49,18 +49,24 @@ def exported(agent, tmp_path_factory):
 @torch.no_grad()
 def eager_vs_scripted(agent, scripted, records) -> tuple[float, float, float]:
     """max |delta action|, max |delta hidden| over `records` (each side carries its own hidden
-    state, reset at episode starts), and the spread of the eager actions (a policy whose action
+    state, reset at episode starts; a policy that corrects obs-orca gets each record's prior on
+    both sides), and the spread of the eager actions (a policy whose action
     never changes would make the comparison empty)."""
     h_eager = agent.initial_state(1)
     h_ts = torch.zeros(1, int(agent.model.rnn_hidden))
     d_act = d_hid = 0.0
     actions = []
+    with_prior = bool(agent.model.prior)
     for r in records:
-        a_eager, h_eager = agent.act(r, h_eager, r["start"], deterministic=True)
+        a_eager, h_eager = agent.act(r, h_eager, r["start"], deterministic=True,
+                                     prior=r["prior"] if with_prior else None)
         if r["start"][0]:
             h_ts = torch.zeros_like(h_ts)
         grid = torch.from_numpy(np.ascontiguousarray(r[agent.input_key]))
-        a_ts, h_ts = scripted(grid, torch.from_numpy(r["state"]), h_ts)
+        inputs = (grid, torch.from_numpy(r["state"]), h_ts)
+        if with_prior:
+            inputs += (torch.from_numpy(r["prior"]),)
+        a_ts, h_ts = scripted(*inputs)
         d_act = max(d_act, float(np.max(np.abs(a_eager - a_ts.numpy()))))
         d_hid = max(d_hid, float((h_eager.cpu() - h_ts).abs().max()))
         actions.append(a_eager)
@@ -234,3 +240,50 @@ def test_rl_features_model_exports_with_parity(tmp_path):
     d_act, d_hid, spread = eager_vs_scripted(
         two, torch.jit.load(str(out)), E.record_observations(two.config, two, steps=12, seed=7))
     assert d_act <= E.PARITY_TOL and d_hid <= E.PARITY_TOL and spread > 1e-3
+
+
+PRIOR_CASES = {
+    "unicycle, squashed": ["env.scenario.kinematics=unicycle", "env.scenario.robot_max_speed=0.5",
+                           "robot_orca.pref_speed=0.5", "model.action_dist=squashed"],
+    "holonomic, command": ["model.action_dist=command"],
+    "holonomic, gaussian": ["model.action_dist=gaussian"],
+}
+
+
+@pytest.mark.parametrize("case", list(PRIOR_CASES))
+def test_a_policy_that_corrects_obs_orca_exports_with_parity(case, tmp_path):
+    """model.prior: the scripted module takes obs-orca's action as a fourth input, applies the
+    preimage and the squash as the eager agent does, and the parity check feeds both sides the
+    simulator's obs-orca action; fed another prior, the comparison sees it."""
+    from pas.learn.agent import build_agent
+
+    torch.manual_seed(0)
+    a = build_agent(load_config([], [*SMALL, "model.prior=obs-orca", *PRIOR_CASES[case]]))
+    with torch.no_grad():  # a correction that is not zero, so that the sum is checked too
+        a.model.action_mean.bias.copy_(torch.tensor([0.2, -0.1]))
+    out = tmp_path / "policy.ts"
+    meta = E.export_policy(a, out, parity_steps=16)
+    assert meta["prior"] == "obs-orca" and meta["prior_input"]["dim"] == 2
+    assert meta["parity"]["max_abs_diff"] <= E.PARITY_TOL
+    assert E.verify_model_file(out)[1]["prior"] == "obs-orca"
+    scripted = torch.jit.load(str(out))
+    records = E.record_observations(a.config, a, steps=16, seed=7)
+    assert np.ptp(np.concatenate([r["prior"] for r in records]), axis=0).min() > 1e-3
+    d_act, d_hid, spread = eager_vs_scripted(a, scripted, records)
+    assert d_act <= E.PARITY_TOL and d_hid <= E.PARITY_TOL and spread > 1e-3
+    wrong = [dict(r, prior=np.zeros_like(r["prior"])) for r in records]
+    with torch.no_grad():
+        h = torch.zeros(1, int(a.model.rnn_hidden))
+        x = [scripted(torch.from_numpy(r["grid"]), torch.from_numpy(r["state"]), h,
+                      torch.from_numpy(r["prior"]))[0] for r in wrong[:4]]
+    assert max(float(np.abs(a.act(r, a.initial_state(1), r["start"], prior=r["prior"])[0]
+                            - xi.numpy()).max()) for r, xi in zip(records[:4], x)) > 1e-3
+
+
+def test_a_policy_that_corrects_obs_orca_trained_with_walls_is_refused(tmp_path):
+    from pas.learn.agent import build_agent
+
+    cfg = load_config([ROOT / "configs" / "corridor.yaml"], [*SMALL, "model.prior=obs-orca"])
+    with pytest.raises(ValueError, match="trained with walls.*knows none"):
+        E.export_policy(build_agent(cfg), tmp_path / "policy.ts", parity_steps=4)
+    assert not (tmp_path / "policy.ts").exists()

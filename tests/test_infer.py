@@ -48,11 +48,13 @@ def goal_model(tmp_path_factory):
     return out
 
 
-def obs_msg(seq, episode=1, x=3.0, y=4.0, vx=0.0, vy=0.0, rows=100, kin=0, utime=None):
+def obs_msg(seq, episode=1, x=3.0, y=4.0, vx=0.0, vy=0.0, rows=100, kin=0, utime=None,
+            obs_orca=(0.0, 0.0)):
     o = M.types.observation_t()
     o.utime = utime if utime is not None else 1_000_000 + seq * 250_000
-    o.seq, o.schema_version, o.episode_id, o.kinematics = seq, 1, episode, kin
+    o.seq, o.schema_version, o.episode_id, o.kinematics = seq, M.SCHEMA_VERSION, episode, kin
     o.x, o.y, o.vx, o.vy, o.goal_x, o.goal_y = x, y, vx, vy, 0.0, 0.0
+    o.obs_orca_action = list(obs_orca)
     o.time_step, o.resolution = 0.25, 0.1
     o.num_frames, o.rows, o.cols = 4, rows, rows
     o.num_cells = 4 * rows * rows
@@ -112,6 +114,41 @@ def test_each_observation_answered_and_hidden_reset(model):
     node.spin_once()
     pump(lc)
     assert torch.allclose(runner.hidden, outs[0])
+
+
+def test_a_policy_that_corrects_obs_orca_is_given_the_observations_obs_orca_action(tmp_path):
+    """The message's obs_orca_action is the exported prior policy's fourth input: its command is
+    the eager agent's with that prior (untrained: obs-orca's action itself, within the env's
+    limits), and another obs_orca_action gives another command. A policy without a prior never
+    reads the field."""
+    from pas.learn.agent import build_agent
+
+    torch.manual_seed(0)
+    agent = build_agent(load_config([], [*SMALL, "model.prior=obs-orca",
+                                         "model.action_dist=gaussian"]))
+    out = tmp_path / "prior.ts"
+    E.export_policy(agent, out, parity_steps=4)
+    lc, node, cap = memq_node(out)
+    assert node.runner.prior == "obs-orca"
+    for seq, prior in ((1, (0.2, -0.1)), (2, (-0.15, 0.05))):
+        o = obs_msg(seq, obs_orca=prior)
+        lc.publish(M.OBS_CHANNEL, o.encode())
+        node.spin_once()
+        pump(lc)
+        vx, vy, _, _ = action_to_command("holonomic", prior, o, node.runner.limits)
+        assert (cap.cmds[-1].obs_seq, cap.cmds[-1].vx, cap.cmds[-1].vy) == pytest.approx(
+            (seq, vx, vy), abs=1e-6)
+    assert cap.cmds[0].vx != pytest.approx(cap.cmds[1].vx)
+
+
+def test_a_policy_without_a_prior_ignores_obs_orca_action(model):
+    lc, node, cap = memq_node(model)
+    assert node.runner.prior is None
+    for seq, prior in ((1, (0.0, 0.0)), (2, (1.5, -1.0))):
+        lc.publish(M.OBS_CHANNEL, obs_msg(seq, episode=seq, obs_orca=prior).encode())
+        node.spin_once()
+        pump(lc)
+    assert (cap.cmds[0].vx, cap.cmds[0].vy) == (cap.cmds[1].vx, cap.cmds[1].vy)
 
 
 def test_hostile_and_mismatched_messages_counted(model):

@@ -17,9 +17,11 @@ from pas.deploy import lcm_msgs as M
 
 def make_obs(frames=4, rows=100, cols=100, seq=1):
     o = M.types.observation_t()
-    o.utime, o.seq, o.schema_version, o.episode_id, o.kinematics = 1_700_000_000_000_000, seq, 1, 3, 1
+    o.utime, o.seq, o.schema_version, o.episode_id, o.kinematics = 1_700_000_000_000_000, seq, \
+        M.SCHEMA_VERSION, 3, 1
     o.x, o.y, o.theta, o.vx, o.vy, o.v, o.omega = 1.0, -2.0, 0.5, 0.1, 0.2, 0.3, 0.4
     o.goal_x, o.goal_y, o.time_step, o.resolution = 0.0, 0.0, 0.25, 0.1
+    o.obs_orca_action = [0.05, -0.2]
     o.num_frames, o.rows, o.cols = frames, rows, cols
     o.num_cells = frames * rows * cols
     o.grid = bytes(i % 3 for i in range(o.num_cells))
@@ -28,14 +30,14 @@ def make_obs(frames=4, rows=100, cols=100, seq=1):
 
 def make_cmd(seq=5):
     c = M.types.velocity_cmd_t()
-    c.utime, c.seq, c.schema_version, c.kinematics = 1_700_000_000_000_000, seq, 1, 0
+    c.utime, c.seq, c.schema_version, c.kinematics = 1_700_000_000_000_000, seq, M.SCHEMA_VERSION, 0
     c.vx, c.vy, c.obs_seq, c.obs_utime, c.episode_id, c.inference_ms = 0.5, -0.25, 4, 123, 1, 2.5
     return c
 
 
 def make_hb():
     h = M.types.heartbeat_t()
-    h.utime, h.seq, h.schema_version, h.state, h.kinematics = 10, 1, 1, 2, 0
+    h.utime, h.seq, h.schema_version, h.state, h.kinematics = 10, 1, M.SCHEMA_VERSION, 2, 0
     h.model_sha256 = bytes(range(32))
     h.answered, h.latency_p50_ms, h.latency_p99_ms, h.latency_max_ms = 7, 1.0, 2.0, 3.0
     return h
@@ -45,8 +47,36 @@ def test_observation_round_trip():
     o = make_obs()
     d = M.decode_observation(o.encode())
     for f in o.__slots__:
-        assert getattr(d, f) == getattr(o, f), f
+        mine, theirs = getattr(d, f), getattr(o, f)
+        assert (list(mine) == list(theirs)) if f == "obs_orca_action" else mine == theirs, f
     assert M.decode_any(o.encode())[0] == "observation_t"
+
+
+def test_an_observation_of_schema_version_1_is_named_as_such():
+    """Version 1 had no obs_orca_action: its fingerprint is another, and the message is refused
+    as an old version, not as an unknown type."""
+    v2 = make_obs(1, 8, 8).encode()
+    after = 8 + 8 + 8 + 4 + 8 + 1 + 9 * 8  # fingerprint .. goal_y
+    v1 = M.OBSERVATION_V1_FINGERPRINT + v2[8:after] + v2[after + 16:]
+    for decode in (M.decode_observation, M.decode_any):
+        with pytest.raises(M.MessageRejected, match="version 1") as e:
+            decode(v1)
+        assert e.value.reason == "schema_version"
+
+
+def test_an_installed_package_of_other_message_files_is_passed_over():
+    """pas_lcm generated from an older pas's msgs (an observation_t without obs_orca_action) does
+    not fit this pas's definitions; the one in use does."""
+    import types as pytypes
+
+    assert M._fits_definitions(M.types._pkg)
+    cls = M.types.observation_t
+    old = pytypes.SimpleNamespace(**{n: getattr(M.types, n) for n in M._TYPE_NAMES})
+    keep = [i for i, n in enumerate(cls.__slots__) if n != "obs_orca_action"]
+    old.observation_t = type("observation_t", (), {
+        "__slots__": [cls.__slots__[i] for i in keep],
+        "__typenames__": [cls.__typenames__[i] for i in keep]})
+    assert not M._fits_definitions(old)
 
 
 def test_command_and_heartbeat_round_trip():
@@ -104,7 +134,10 @@ def test_inconsistent_dims_rejected():
 
 @pytest.mark.parametrize("field,value", [("x", math.nan), ("goal_y", math.inf), ("vx", -math.inf),
                                          ("time_step", 0.0), ("resolution", math.nan),
-                                         ("x", 1e9), ("omega", 1e3)])
+                                         ("x", 1e9), ("omega", 1e3),
+                                         ("obs_orca_action", [math.nan, 0.0]),
+                                         ("obs_orca_action", [0.0, -math.inf]),
+                                         ("obs_orca_action", [1e3, 0.0])])
 def test_non_finite_or_out_of_range_observation_rejected(field, value):
     o = make_obs(1, 8, 8)
     setattr(o, field, value)
@@ -114,7 +147,7 @@ def test_non_finite_or_out_of_range_observation_rejected(field, value):
 
 
 @pytest.mark.parametrize("field,value", [("vx", math.nan), ("omega", math.inf), ("v", 1e6),
-                                         ("inference_ms", math.nan), ("schema_version", 2),
+                                         ("inference_ms", math.nan), ("schema_version", M.SCHEMA_VERSION + 1),
                                          ("kinematics", 7), ("seq", 0), ("obs_seq", -3)])
 def test_bad_command_rejected(field, value):
     c = make_cmd()

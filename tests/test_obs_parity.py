@@ -26,6 +26,19 @@ heading) by VEL_TOL; in the policy's float32 state those four components (headin
 may then be one float32 step off, which happens only when the core's value lies that close to a
 float32 rounding boundary. Position, goal and omega pass unrounded and are compared exactly.
 
+Heading-aligned grids (env.grid.heading_aligned, the Turtlebot's design): the unicycle's episode
+again with the grids in the robot's axes, the driver given ``grid_heading_aligned`` (a model
+brings it in its metadata) and its laser mounted a quarter turn to the left on base_link (the
+scan's beam j is the core's beam j + 360; the detections in the laser's axes), so that a driver
+that builds the grid in the laser's axes is caught. The core paints each frame of the stack once,
+at its own time, in the robot's heading then, and keeps it: older frames are neither turned nor
+re-rendered when the robot turns (CrowdEnv::observe into a ring of frames). The driver's stack
+must equal the core's exactly, as above, and /pas_driver/grid's origin turns with the heading.
+Its controls (``test_heading_aligned_controls_are_caught``) rebuild the stacks with the core's own
+grid builder from the world's inputs: the rule above reproduces the core's stacks exactly, and the
+map's axes, older frames re-rendered in the newest heading, the heading negated or one step old,
+the laser's axes, and the laser's scan taken for base_link's must each differ from them.
+
 Negative controls run the same comparison on the driver's data transposed, flipped, with its
 frames reversed, with unknown instead of first-frame padding, with state components swapped or in
 other units, and for the unicycle with the heading negated, offset, a turn off (not wrapped), in
@@ -50,6 +63,23 @@ classifications agree by construction where
      mismatch is the driver's and never the scene's.
 The negative control: the corridor played to a driver with ``static_returns`` false must differ
 from the core, and only where the core painted a wall's return.
+
+obs-orca's action (observation_t.obs_orca_action, the prior of a policy that corrects obs-orca):
+in the open worlds the driver's must be the core's obs-orca of the same step
+(``env.orca_actions(False, robot_orca)``, float32) within one float32 step, wherever the driver's
+tracker associates the detections as the core's identities; the driver is given the variant's
+robot ORCA values and scenario values (``orca_args``), and its humans are person_radius disks of
+the core's own radius (above). Whether the association is the identities is judged by a
+reference of the tracker's rule (``reference_matches``, greedy nearest pairs within
+tracker_gate); the steps where it is not are counted and printed (none in these worlds). The
+world's positions reach the driver through the laser frame ((x_h - x) + x), which rounds: hence
+a float32 step rather than bit equality (cpp/ros/tests/obs_orca_test.cc compares the same code
+bit for bit on 40 episodes per robot). Negative controls: the core's obs-orca one step late, with
+its components swapped, and gt-orca (every human with the true velocity; on the steps where the
+core's two differ, which the holonomic world has) must each be caught.
+With walls the core's obs-orca avoids the walls it sees and the driver's knows none, so the wall
+worlds are not compared (a policy that corrects obs-orca and was trained with walls is refused
+at export).
 """
 
 from __future__ import annotations
@@ -78,6 +108,8 @@ if PKG is None or shutil.which("roscore") is None or not Path(ROS_PYTHON).is_fil
                 allow_module_level=True)
 lcm = pytest.importorskip("lcm")
 
+from pas import _core  # noqa: E402
+from pas.config import config_to_dict, load_config  # noqa: E402
 from pas.deploy import lcm_msgs as M  # noqa: E402
 from pas.deploy.infer import state_vector  # noqa: E402
 from pas.deploy.lcm_tools import free_port, start_hub, stop_process  # noqa: E402
@@ -106,6 +138,11 @@ class Variant:
     robot_orca: dict       # the ORCA robot's overrides
     driver: tuple          # private parameters over launch/driver_params.yaml
     rounded: tuple = ()    # state components through the quaternion (see the module docstring)
+    laser_yaw_beams: int = 0  # the laser's mounting yaw on base_link, in beam increments
+
+    @property
+    def aligned(self) -> bool:
+        return bool(self.env.get("grid", {}).get("heading_aligned", False))
 
 
 VARIANTS = {
@@ -119,9 +156,18 @@ VARIANTS = {
     # steps its heading comes back from the quaternion one float64 step (2.2e-16 rad) off.
     "unicycle": Variant("unicycle", 1052, TURTLEBOT["env"], TURTLEBOT["robot_orca"],
                         ("_kinematics:=unicycle",), (IVX, IVY, IHEADING, IV)),
+    # The same episode on heading-aligned grids (each frame in the robot's axes of its own time;
+    # the Turtlebot's design), the laser mounted a quarter turn to the left on base_link: the
+    # driver must build the grid in base_link's axes, not the laser's.
+    "unicycle-aligned": Variant("unicycle", 1052,
+                                {**TURTLEBOT["env"], "grid": {"heading_aligned": True}},
+                                TURTLEBOT["robot_orca"],
+                                ("_kinematics:=unicycle", "_grid_heading_aligned:=true"),
+                                (IVX, IVY, IHEADING, IV), laser_yaw_beams=360),
 }
 PARAMS = yaml.safe_load(DRIVER_PARAMS.read_text())
 MARGIN = PARAMS["person_return_margin"]  # the driver's, as the launch files load it
+GATE = PARAMS["tracker_gate"]
 
 
 def wall_variant(layout: str, base: Variant, seed: int, driver=()) -> Variant:
@@ -167,8 +213,11 @@ def record_world(var: Variant):
     obs, _ = env.reset(seed=var.seed)
     person_radius = env.config.scenario.human_radius_max
     steps, stacks, states, agree = [], [], [], []
+    obs_orca, gt_orca, ids = [], [], []
     for _ in range(STEPS):
         st = env.env_state(0)
+        obs_orca.append(env.orca_actions(False, var.robot_orca)[0])
+        ids.append(np.flatnonzero(st["detected"]).tolist())
         agree.append(agreement(st, env.config, person_radius))
         humans = st["humans"]
         (x, y), (vx, vy), yaw = st["robot_position"], st["robot_velocity"], st["robot_heading"]
@@ -183,14 +232,43 @@ def record_world(var: Variant):
                       "scan": st["scan"].tolist()})
         stacks.append(obs["grid"][0].copy())
         states.append(state)
-        obs, *_ = env.step(env.orca_actions(True, var.robot_orca))
+        gt = env.orca_actions(True, var.robot_orca)
+        gt_orca.append(gt[0])
+        obs, *_ = env.step(gt)
     c = env.config
     laser = {"angle_min": -np.pi, "angle_increment": 2 * np.pi / c.laser.num_beams,
              "num_beams": c.laser.num_beams, "range_min": c.laser.range_min,
              "range_max": c.laser.range_max}
     world = {"kinematics": var.kinematics, "goal": list(st["goal"]), "laser": laser,
-             "steps": steps, "agreement": agree}
+             "laser_yaw_beams": var.laser_yaw_beams, "grid": config_to_dict(c.grid),
+             "laser_config": config_to_dict(c.laser), "person_radius": person_radius,
+             "steps": steps, "agreement": agree, "obs_orca": np.stack(obs_orca).tolist(),
+             "gt_orca": np.stack(gt_orca).tolist(), "ids": ids, "orca_args": orca_args(env, var)}
     return world, np.stack(stacks), np.stack(states)
+
+
+def orca_args(env, var: Variant) -> list[str]:
+    """The driver's obs-orca parameters for the variant's robot: its robot_orca (over the config's
+    defaults) and the scenario's robot radius, radius pad and speed limit."""
+    orca = config_to_dict(load_config([], [f"robot_orca.{k}={v}"
+                                           for k, v in var.robot_orca.items()]).robot_orca)
+    s = env.config.scenario
+    values = {**{f"robot_orca_{k}": v for k, v in orca.items()}, "robot_radius": s.robot_radius,
+              "orca_radius_pad": s.orca_radius_pad, "robot_max_speed": s.robot_max_speed}
+    return [f"_{k}:={v!r}" for k, v in values.items()]
+
+
+def reference_matches(prev: np.ndarray, cur: np.ndarray, gate: float) -> list[int]:
+    """The tracker's rule (cpp/ros/include/pas_ros/person_tracker.h), slowly: per current
+    detection the index of its previous one, pairs taken shortest first within the gate."""
+    pairs = sorted((float(np.linalg.norm(c - q)), i, j) for i, q in enumerate(prev)
+                   for j, c in enumerate(cur))
+    match, used = [-1] * len(cur), set()
+    for d, i, j in pairs:
+        if d <= gate and i not in used and match[j] < 0:
+            used.add(i)
+            match[j] = i
+    return match
 
 
 def play_to_driver(world, var: Variant, tmp: Path):
@@ -218,7 +296,7 @@ def play_to_driver(world, var: Variant, tmp: Path):
         # The test's detections always come as a PoseArray: no cluster detector behind them.
         procs.append(subprocess.Popen(
             [str(PKG / "pas_driver"), "__name:=pas_driver", f"_lcm_url:={url}",
-             "_builtin_detector:=false", *var.driver],
+             "_builtin_detector:=false", *world["orca_args"], *var.driver],
             env=env, stdout=open(tmp / "driver.log", "w"), stderr=subprocess.STDOUT))
         player = subprocess.Popen([ROS_PYTHON, str(PLAYER), str(tmp / "world.json"),
                                    str(tmp / "grids.json")], env=env,
@@ -279,7 +357,7 @@ def pose_mismatch(st: dict, o, kinematics: str) -> str:
 def played(request, tmp_path_factory):
     var = VARIANTS[request.param]
     world, stacks, states = record_world(var)
-    observations, grids = play_to_driver(world, var, tmp_path_factory.mktemp(var.kinematics))
+    observations, grids = play_to_driver(world, var, tmp_path_factory.mktemp(request.param))
     return var, world, stacks, states, observations, grids
 
 
@@ -341,7 +419,131 @@ def assert_equal_to_core(var, world, stacks, states, observations, grids):
         occ = np.asarray(g["data"], np.int8).reshape(g["height"], g["width"])
         assert (g["width"], g["height"]) == (100, 100) and abs(g["resolution"] - 0.1) < 1e-7
         assert np.array_equal(occ, newest), f"step {k}: /pas_driver/grid differs"
-        assert g["origin"] == [st["x"] - 5.0, st["y"] - 5.0]
+        if not var.aligned:
+            assert g["origin"] == [st["x"] - 5.0, st["y"] - 5.0] and g["origin_yaw"] == 0.0
+        else:  # turned with the robot about its centre (to the float64 rounding of the turn)
+            c, s = np.cos(o.theta), np.sin(o.theta)
+            corner = [st["x"] - 5.0 * (c - s), st["y"] - 5.0 * (s + c)]
+            assert np.allclose(g["origin"], corner, rtol=0, atol=1e-12), (g["origin"], corner)
+            assert abs(g["origin_yaw"] - o.theta) < 1e-12, (g["origin_yaw"], o.theta)
+
+
+def rendered_stacks(world, aligned: bool, view) -> np.ndarray:
+    """The core's grid builder (pas._core.GridBuilder, whose code the env and the driver paint
+    with) on the world's steps: per step k the stack of frames j = k-3 .. k, oldest first, the
+    first frame standing in before the episode's start; frame j painted at the robot's position
+    of step j with that step's detections, from ``view(j, k)`` = (heading [rad], ranges in the
+    frame of that heading)."""
+    builder = _core.GridBuilder(dict(world["grid"], heading_aligned=aligned),
+                                world["laser_config"])
+    r = world["person_radius"]
+
+    def frame(j: int, k: int) -> np.ndarray:
+        st = world["steps"][j]
+        heading, ranges = view(j, k)
+        people = np.array([[x, y, r] for x, y in st["people"]], np.float64).reshape(-1, 3)
+        return builder.observation_from_scan([st["x"], st["y"]], heading,
+                                             np.asarray(ranges, np.float32), people)
+
+    return np.stack([np.stack([frame(max(j, 0), k) for j in range(k - 3, k + 1)])
+                     for k in range(STEPS)])
+
+
+@pytest.mark.parametrize("played", [k for k, v in VARIANTS.items() if v.aligned], indirect=True)
+def test_heading_aligned_controls_are_caught(played):
+    """On heading-aligned grids the core paints each frame once, in the robot's heading of its
+    own time, and keeps it (CrowdEnv::observe): the core's builder reproduces the core's stacks
+    that way, and every other plausible rule gives other stacks: the map's axes (the model's
+    heading_aligned lost), the older frames re-rendered in the newest heading, the heading
+    negated or one step old, the laser's axes instead of base_link's, and the laser's scan taken
+    as base_link's (its mounting yaw ignored)."""
+    var, world, stacks = played[:3]
+    steps, inc, m = world["steps"], world["laser"]["angle_increment"], world["laser_yaw_beams"]
+    assert m % world["laser"]["num_beams"], "the laser is mounted straight: its controls are empty"
+
+    def yaw(j: int) -> float:
+        return steps[j]["yaw"]
+
+    def scan(j: int, to: float | None = None) -> np.ndarray:
+        """Step j's ranges (base_link's beams) in the frame of heading `to`, nearest beam."""
+        r = np.asarray(steps[j]["scan"], np.float32)
+        return r if to is None else np.roll(r, -round((to - yaw(j)) / inc))
+
+    own = rendered_stacks(world, True, lambda j, k: (yaw(j), scan(j)))
+    for k in range(STEPS):
+        assert stack_mismatch(stacks[k], own[k]) == "", f"step {k}: the reference is not the core"
+    turns = [abs(yaw(k) - yaw(k - 3)) for k in range(3, STEPS)]
+    assert max(turns) > 0.2, f"the robot turned at most {max(turns):.2f} rad over a stack"
+    def laser(j: int) -> float:
+        return yaw(j) + m * inc  # the laser's heading in the map
+
+    controls = {
+        "map axes": rendered_stacks(world, False, lambda j, k: (yaw(j), scan(j))),
+        "older frames re-rendered in the newest heading":
+            rendered_stacks(world, True, lambda j, k: (yaw(k), scan(j, yaw(k)))),
+        "heading negated": rendered_stacks(world, True, lambda j, k: (-yaw(j), scan(j))),
+        "heading one step old":
+            rendered_stacks(world, True, lambda j, k: (yaw(max(j - 1, 0)), scan(j))),
+        "the laser's axes":
+            rendered_stacks(world, True, lambda j, k: (laser(j), scan(j, laser(j)))),
+        "the laser's scan as base_link's":
+            rendered_stacks(world, True, lambda j, k: (yaw(j), scan(j, laser(j)))),
+    }
+    for name, bad in controls.items():
+        differ = [k for k in range(STEPS) if stack_mismatch(stacks[k], bad[k])]
+        assert differ, f"{name} not caught"
+        print(f"{name}: caught on steps {differ}; step {differ[-1]}: "
+              f"{stack_mismatch(stacks[differ[-1]], bad[differ[-1]])}")
+
+
+def obs_orca_mismatch(driver, core) -> str:
+    """'' when the driver's float64 action is the core's float32 one within one float32 step."""
+    core = np.asarray(core, np.float32)
+    tol = np.spacing(np.abs(core)).astype(np.float64)
+    diff = np.abs(np.asarray(driver, np.float64) - core.astype(np.float64))
+    return "" if np.all(diff <= tol) else f"driver {list(driver)} != core {core.tolist()}"
+
+
+def associated(world) -> list[bool]:
+    """Per step: whether the tracker's rule pairs the detections as the core's identities."""
+    out, prev_ids, prev = [], [], np.zeros((0, 2))
+    for k, st in enumerate(world["steps"]):
+        cur = np.asarray(st["people"], np.float64).reshape(-1, 2)
+        want = [prev_ids.index(h) if h in prev_ids else -1 for h in world["ids"][k]]
+        out.append(reference_matches(prev, cur, GATE) == want)
+        prev_ids, prev = world["ids"][k], cur
+    return out
+
+
+def test_driver_obs_orca_action_equals_the_cores(played):
+    var, world, _, _, observations, _ = played
+    ok = associated(world)
+    same = sum(np.array_equal(np.float32(o.obs_orca_action), np.float32(c))
+               for o, c in zip(observations, world["obs_orca"]))
+    print(f"{var.kinematics}: association differs from the core's identities on "
+          f"{ok.count(False)} of {len(ok)} steps; the driver's action in float32 is the core's "
+          f"exactly on {same}")
+    tracked = sum(h in world["ids"][k - 1] for k in range(1, STEPS) for h in world["ids"][k])
+    assert tracked >= STEPS, "too few people seen on consecutive steps: velocities untested"
+    for k, o in enumerate(observations):
+        if ok[k]:
+            why = obs_orca_mismatch(o.obs_orca_action, world["obs_orca"][k])
+            assert why == "", f"step {k}: {why}"
+    assert ok.count(False) <= STEPS // 4
+    # Negative controls: a step late, the components swapped, gt-orca instead of obs-orca (on
+    # the steps where the core's two differ: a human unseen, or seen for the first time).
+    driver = [o.obs_orca_action for o in observations]
+    core, gt = world["obs_orca"], world["gt_orca"]
+    controls = {"one step late": [(k, core[k - 1]) for k in range(1, STEPS)],
+                "components swapped": [(k, core[k][::-1]) for k in range(STEPS)],
+                "gt-orca": [(k, gt[k]) for k in range(STEPS) if obs_orca_mismatch(gt[k], core[k])]}
+    if var.kinematics == "holonomic":
+        assert controls["gt-orca"], "gt-orca and obs-orca never differ: the control is empty"
+    for name, cases in controls.items():
+        if not cases:
+            continue
+        assert any(obs_orca_mismatch(driver[k], c) for k, c in cases if ok[k]), \
+            f"{name} not caught"
 
 
 def test_negative_controls_are_caught(played):

@@ -65,8 +65,8 @@ INPUTS = ["/scan", "/dr_spaam_detections", "/odom", "/tf", "/tf_static",
           "/move_base_simple/goal"]
 PERSON_RADIUS = "0.35"  # sim.launch's value for the holonomic robot
 FIELDS = ["seq", "utime", "episode_id", "kinematics", "x", "y", "theta", "vx", "vy", "v",
-          "omega", "goal_x", "goal_y", "time_step", "resolution", "num_frames", "rows", "cols",
-          "num_cells"]
+          "omega", "goal_x", "goal_y", "obs_orca_action", "time_step", "resolution", "num_frames",
+          "rows", "cols", "num_cells"]
 
 # Publishes one goal at the origin in map, 50 ms (half a scan period) after a scan, once both
 # the driver and the recorder are connected to it; run with Debian's rospy.

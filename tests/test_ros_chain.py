@@ -179,9 +179,10 @@ def chain(tmp_path_factory):
 
 def _hostile_messages():
     good = M.types.velocity_cmd_t()
-    good.schema_version, good.seq, good.obs_seq, good.utime = 1, 10**9, 1, 1
+    good.schema_version, good.seq, good.obs_seq, good.utime = M.SCHEMA_VERSION, 10**9, 1, 1
     nan = M.types.velocity_cmd_t()
-    nan.schema_version, nan.seq, nan.obs_seq, nan.utime, nan.vx = 1, 10**9 + 1, 1, 1, math.nan
+    nan.schema_version, nan.seq, nan.obs_seq, nan.utime, nan.vx = \
+        M.SCHEMA_VERSION, 10**9 + 1, 1, 1, math.nan
     big = bytearray(M.types.observation_t().encode())
     big[-4:] = (2**31 - 1).to_bytes(4, "big")  # num_cells claims 2 GB in a 149-byte message
     return [good.encode()[:-3], good.encode() + b"xx", b"", b"\x00" * 5, nan.encode(),

@@ -2,9 +2,10 @@
 # found):
 #
 #   pas_deploy        pure code, no ROS: safety gate, scan -> grid stack conversion, laser-cluster
-#                     person detector, guarded LCM decoders (core + generated pas_lcm headers),
-#                     the policy file's geometry (model_metadata), the replay's order
-#                     from the driver's receipt log (receipt_log)
+#                     person detector, the person tracker and obs-orca's action (the prior of a
+#                     policy that corrects obs-orca), guarded LCM decoders (core + generated
+#                     pas_lcm headers), the policy file's geometry (model_metadata), the replay's
+#                     order from the driver's receipt log (receipt_log)
 #   pas_deploy_tests  GoogleTest suite of pas_deploy (when GTest is found)
 #   pas_driver_lib    the driver's code: ObservationStream (inputs -> observations) and the ROS
 #                     I/O class Driver                      } when roscpp, tf2_ros, sensor_msgs,
@@ -21,6 +22,8 @@ add_library(pas_deploy STATIC
   src/command_gate.cc
   src/scan_conversion.cc
   src/cluster_detector.cc
+  src/person_tracker.cc
+  src/obs_orca.cc
   src/lcm_guard.cc
   src/model_metadata.cc
   src/receipt_log.cc
@@ -28,6 +31,10 @@ add_library(pas_deploy STATIC
 target_include_directories(pas_deploy PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(pas_deploy PUBLIC pas_core pas_lcm_cpp)
 target_compile_options(pas_deploy PRIVATE -Wall -Wextra)
+# The tracker's velocities and obs-orca's inputs must be the simulator's bit for bit: no FMA
+# contraction there, as in the core.
+set_source_files_properties(src/person_tracker.cc src/obs_orca.cc PROPERTIES
+                            COMPILE_OPTIONS "-ffp-contract=off;-fno-fast-math")
 
 find_package(GTest QUIET)
 if(GTest_FOUND AND PAS_BUILD_TESTS)
@@ -35,6 +42,8 @@ if(GTest_FOUND AND PAS_BUILD_TESTS)
     tests/command_gate_test.cc
     tests/scan_conversion_test.cc
     tests/cluster_detector_test.cc
+    tests/person_tracker_test.cc
+    tests/obs_orca_test.cc
     tests/lcm_guard_test.cc
     tests/model_metadata_test.cc
     tests/receipt_log_test.cc

@@ -25,7 +25,8 @@ INTERESTING_I64 = [0, 1, -1, 2**63 - 1, -(2**63)]
 
 def make_observation(M, frames=1, rows=8, cols=8, seq=1):
     o = M.types.observation_t()
-    o.utime, o.seq, o.schema_version, o.episode_id, o.kinematics = 1_700_000_000_000_000, seq, 1, 3, 0
+    o.utime, o.seq, o.schema_version, o.episode_id, o.kinematics = 1_700_000_000_000_000, seq, \
+        M.SCHEMA_VERSION, 3, 0
     o.x, o.y, o.theta, o.vx, o.vy, o.v, o.omega = 1.0, -2.0, 0.5, 0.1, 0.2, 0.3, 0.4
     o.goal_x, o.goal_y, o.time_step, o.resolution = 0.0, 0.0, 0.25, 0.1
     o.num_frames, o.rows, o.cols = frames, rows, cols
@@ -36,7 +37,8 @@ def make_observation(M, frames=1, rows=8, cols=8, seq=1):
 
 def make_command(M, seq=5, kinematics=0):
     c = M.types.velocity_cmd_t()
-    c.utime, c.seq, c.schema_version, c.kinematics = 1_700_000_000_000_000, seq, 1, kinematics
+    c.utime, c.seq, c.schema_version, c.kinematics = 1_700_000_000_000_000, seq, M.SCHEMA_VERSION, \
+        kinematics
     c.vx, c.vy, c.v, c.omega = (0.5, -0.25, 0.0, 0.0) if kinematics == 0 else (0, 0, 0.3, -0.2)
     c.obs_seq, c.obs_utime, c.episode_id, c.inference_ms = 4, 123, 1, 2.5
     return c
@@ -44,7 +46,7 @@ def make_command(M, seq=5, kinematics=0):
 
 def make_heartbeat(M):
     h = M.types.heartbeat_t()
-    h.utime, h.seq, h.schema_version, h.state, h.kinematics = 10, 1, 1, 2, 0
+    h.utime, h.seq, h.schema_version, h.state, h.kinematics = 10, 1, M.SCHEMA_VERSION, 2, 0
     h.model_sha256 = bytes(range(32))
     h.answered, h.skipped, h.rejected = 7, 1, 2
     h.latency_p50_ms, h.latency_p99_ms, h.latency_max_ms = 1.0, 2.0, 3.0

@@ -116,18 +116,32 @@ DriverParams DriverParams::read(const Source& src) {
   src.get("grid_size", p.grid.size);
   src.get("grid_resolution", p.grid.resolution);
   src.get("grid_fov_radius", p.grid.fov_radius);
+  src.get("grid_heading_aligned", p.grid.heading_aligned);
   src.get("grid_num_beams", p.laser.num_beams);
   src.get("grid_range_max", p.laser.range_max);
+  std::vector<std::string> prior_keys = {"robot_radius", "orca_radius_pad", "robot_max_speed"};
+  pas::RobotOrcaParams::for_each_field(p.obs_orca.orca, [&](const char* key, auto& value,
+                                                            const pas::ParamRule&) {
+    prior_keys.push_back(std::string("robot_orca_") + key);
+    src.get(prior_keys.back(), value);
+  });
+  src.get("robot_radius", p.obs_orca.body.radius);
+  src.get("orca_radius_pad", p.obs_orca.body.radius_pad);
+  src.get("robot_max_speed", p.obs_orca.body.max_speed);
   src.get("model", p.model);
   if (!p.model.empty()) {
     // The policy input comes from the model; a parameter that is set must agree with it.
     std::vector<std::string> given;
     for (const char* k : {"kinematics", "time_step", "grid_frames", "grid_size", "grid_resolution",
-                          "grid_fov_radius", "grid_num_beams", "grid_range_max"})
+                          "grid_fov_radius", "grid_heading_aligned", "grid_num_beams",
+                          "grid_range_max"})
+      if (src.has(k)) given.push_back(k);
+    for (const std::string& k : prior_keys)
       if (src.has(k)) given.push_back(k);
     p.take_model_geometry(read_model_geometry(p.model), given);
   }
   src.get("person_radius", p.person_radius);
+  src.get("tracker_gate", p.obs_orca.tracker_gate);
   src.get("builtin_detector", p.builtin_detector);
   src.get("static_returns", p.static_returns);
   src.get("person_return_margin", p.person_return_margin);
@@ -159,6 +173,14 @@ DriverParams DriverParams::read(const Source& src) {
   return p;
 }
 
+ObsOrcaParams DriverParams::obs_orca_params() const {
+  ObsOrcaParams o = obs_orca;
+  o.person_radius = person_radius;
+  o.body.time_step = time_step;
+  o.body.kinematics = gate.unicycle ? pas::Kinematics::kUnicycle : pas::Kinematics::kHolonomic;
+  return o;
+}
+
 void DriverParams::validate() const {
   auto req = [](bool ok, const std::string& what) {
     if (!ok) throw std::invalid_argument("parameter " + what);
@@ -170,6 +192,7 @@ void DriverParams::validate() const {
   detector.validate();
   gate.validate();
   req(std::isfinite(person_radius) && person_radius > 0, "person_radius > 0");
+  obs_orca_params().validate();
   req(std::isfinite(person_return_margin) && person_return_margin >= 0 &&
           person_return_margin <= 1.0,
       "person_return_margin in [0, 1] m");
@@ -195,24 +218,34 @@ std::string num(double x) {
   return buf;
 }
 
+std::string flag(bool b) { return b ? "true" : "false"; }
+
+// The robot ORCA's values under their driver parameter names (robot_orca_<field>), in the
+// table's order.
+std::vector<std::pair<std::string, double>> orca_fields(const pas::RobotOrcaParams& o) {
+  std::vector<std::pair<std::string, double>> out;
+  pas::RobotOrcaParams::for_each_field(o, [&out](const char* key, const auto& v,
+                                                 const pas::ParamRule&) {
+    out.emplace_back(std::string("robot_orca_") + key, static_cast<double>(v));
+  });
+  return out;
+}
+
 }  // namespace
 
 void DriverParams::take_model_geometry(const ModelGeometry& g,
                                        const std::vector<std::string>& given) {
-  if (g.heading_aligned)
-    throw std::invalid_argument("model " + model + " was trained on heading-aligned grids; "
-                                "pas_driver builds map-axis-aligned grids only");
   if (g.rows != g.cols)
     throw std::invalid_argument("model " + model + " has a " + std::to_string(g.rows) + " x " +
                                 std::to_string(g.cols) + " grid; pas_driver builds square grids");
   const std::string kin = gate.unicycle ? "unicycle" : "holonomic";
   // (parameter, the driver's value, the model's value, equal?)
   struct Row {
-    const char* key;
+    std::string key;
     std::string mine, model;
     bool same;
   };
-  const Row rows[] = {
+  std::vector<Row> rows = {
       {"kinematics", kin, g.kinematics, kin == g.kinematics},
       {"time_step", num(time_step), num(g.time_step), std::fabs(time_step - g.time_step) < 1e-6},
       {"grid_frames", num(grid_frames), num(g.frames), grid_frames == g.frames},
@@ -221,10 +254,23 @@ void DriverParams::take_model_geometry(const ModelGeometry& g,
        std::fabs(grid.resolution - g.resolution) < 1e-9},
       {"grid_fov_radius", num(grid.fov_radius), num(g.fov_radius),
        std::fabs(grid.fov_radius - g.fov_radius) < 1e-9},
+      {"grid_heading_aligned", flag(grid.heading_aligned), flag(g.heading_aligned),
+       grid.heading_aligned == g.heading_aligned},
       {"grid_num_beams", num(laser.num_beams), num(g.num_beams), laser.num_beams == g.num_beams},
       {"grid_range_max", num(laser.range_max), num(g.range_max),
        std::fabs(laser.range_max - g.range_max) < 1e-9},
   };
+  if (!g.prior.empty()) {  // the values of the obs-orca it was trained to correct
+    const auto row = [&rows](const std::string& key, double mine, double model) {
+      rows.push_back({key, num(mine), num(model), mine == model});
+    };
+    row("robot_radius", obs_orca.body.radius, g.robot_radius);
+    row("orca_radius_pad", obs_orca.body.radius_pad, g.orca_radius_pad);
+    row("robot_max_speed", obs_orca.body.max_speed, g.robot_max_speed);
+    const auto mine = orca_fields(obs_orca.orca), model_orca = orca_fields(g.robot_orca);
+    for (std::size_t k = 0; k < mine.size(); ++k)
+      row(mine[k].first, mine[k].second, model_orca[k].second);
+  }
   std::string bad;
   for (const Row& r : rows) {
     const bool set = std::find(given.begin(), given.end(), r.key) != given.end();
@@ -244,11 +290,18 @@ void DriverParams::take_model_geometry(const ModelGeometry& g,
   grid.size = g.rows;
   grid.resolution = g.resolution;
   grid.fov_radius = g.fov_radius;
-  grid.heading_aligned = false;
+  grid.heading_aligned = g.heading_aligned;
   laser.num_beams = g.num_beams;
   laser.fov = g.laser_fov;
   laser.range_min = g.range_min;
   laser.range_max = g.range_max;
+  model_prior = g.prior;
+  if (!g.prior.empty()) {
+    obs_orca.orca = g.robot_orca;
+    obs_orca.body.radius = g.robot_radius;
+    obs_orca.body.radius_pad = g.orca_radius_pad;
+    obs_orca.body.max_speed = g.robot_max_speed;
+  }
 }
 
 // ---- set-up --------------------------------------------------------------------------------------
@@ -291,14 +344,23 @@ Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
   ROS_INFO("pas_driver: %s, lcm %s, limits v %.2f m/s w %.2f rad/s, watchdog %.0f ms",
            p_.gate.unicycle ? "unicycle" : "holonomic", p_.lcm_url.c_str(),
            p_.gate.max_linear_speed, p_.gate.max_angular_speed, p_.gate.command_timeout * 1e3);
+  const char* axes = p_.grid.heading_aligned ? "the robot's (heading-aligned)" : "the map's";
   if (p_.model.empty())
-    ROS_WARN("pas_driver: no model parameter: grid %d x %d x %d at %g m from the parameters, "
-             "not checked against the policy (pas.infer refuses mismatching observations)",
-             p_.grid_frames, p_.grid.size, p_.grid.size, p_.grid.resolution);
+    ROS_WARN("pas_driver: no model parameter: grid %d x %d x %d at %g m in %s axes from the "
+             "parameters, not checked against the policy (pas.infer refuses observations of "
+             "another shape, resolution or time step; the axes and field of view it cannot see)",
+             p_.grid_frames, p_.grid.size, p_.grid.size, p_.grid.resolution, axes);
   else
-    ROS_INFO("pas_driver: grid %d x %d x %d at %g m, time step %g s, from %s",
-             p_.grid_frames, p_.grid.size, p_.grid.size, p_.grid.resolution, p_.time_step,
+    ROS_INFO("pas_driver: grid %d x %d x %d at %g m in %s axes, time step %g s, from %s",
+             p_.grid_frames, p_.grid.size, p_.grid.size, p_.grid.resolution, axes, p_.time_step,
              p_.model.c_str());
+  const pas::RobotOrcaParams& o = p_.obs_orca.orca;
+  ROS_INFO("pas_driver: obs-orca action (pref speed %g m/s, max speed %g m/s, safety space %g m, "
+           "horizon %g s, person radius %g m, tracker gate %g m) from %s%s",
+           o.pref_speed, p_.obs_orca.body.max_speed, o.safety_space, o.time_horizon,
+           p_.person_radius, p_.obs_orca.tracker_gate,
+           p_.model_prior.empty() ? "the parameters" : "the model",
+           p_.model_prior.empty() ? "" : ", the policy's prior");
 }
 
 Driver::~Driver() {
@@ -482,10 +544,15 @@ void Driver::send_observation_locked(const ObservationStream::Observation& ob) {
     g.info.map_load_time = ob.scan_stamp;
     g.info.resolution = static_cast<float>(p_.grid.resolution);
     g.info.width = g.info.height = p_.grid.size;
+    // The origin is the outer corner of cell (0, 0); a heading-aligned grid turns with the
+    // robot's heading (o.theta, the base_link yaw it was built in) about the robot.
     const double half = 0.5 * p_.grid.size * p_.grid.resolution;
-    g.info.origin.position.x = o.x - half;
-    g.info.origin.position.y = o.y - half;
-    g.info.origin.orientation.w = 1.0;
+    const double yaw = p_.grid.heading_aligned ? o.theta : 0.0;
+    const double c = std::cos(yaw), s = std::sin(yaw);
+    g.info.origin.position.x = o.x - half * (c - s);
+    g.info.origin.position.y = o.y - half * (s + c);
+    g.info.origin.orientation.z = std::sin(yaw / 2);
+    g.info.origin.orientation.w = std::cos(yaw / 2);
     g.data.resize(p_.grid.num_cells());
     to_occupancy_values(ob.newest, p_.grid.num_cells(), g.data.data());
     grid_pub_.publish(g);

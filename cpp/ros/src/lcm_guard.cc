@@ -86,6 +86,7 @@ DecodeError decode_observation(const void* data, std::size_t size, pas_lcm::obse
   const auto* p = static_cast<const std::uint8_t*>(data);
   const std::size_t header = fixed_size<pas_lcm::observation_t>();
   if (p == nullptr || size < 8) return DecodeError::kTruncated;
+  if (read_be64(p) == kObservationV1Hash) return DecodeError::kSchema;
   if (!fingerprint_ok<pas_lcm::observation_t>(p)) return DecodeError::kWrongType;
   if (size < header) return DecodeError::kTruncated;
   const std::int32_t n = read_be32(p + header - 4);  // num_cells closes the fixed part
@@ -95,8 +96,11 @@ DecodeError decode_observation(const void* data, std::size_t size, pas_lcm::obse
     return DecodeError::kBadSize;
   if (const DecodeError e = common(*out); e != DecodeError::kOk) return e;
   if (!finite_all({out->x, out->y, out->theta, out->vx, out->vy, out->v, out->omega, out->goal_x,
-                   out->goal_y, out->time_step, out->resolution}))
+                   out->goal_y, out->obs_orca_action[0], out->obs_orca_action[1], out->time_step,
+                   out->resolution}))
     return DecodeError::kNonFinite;
+  if (std::abs(out->obs_orca_action[0]) > 100.0 || std::abs(out->obs_orca_action[1]) > 100.0)
+    return DecodeError::kOutOfRange;
   if (!(out->time_step > 0 && out->time_step <= 10 && out->resolution > 0 &&
         out->resolution <= 10))
     return DecodeError::kOutOfRange;

@@ -8,6 +8,7 @@
 #include <memory>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 #include <vector>
 
 namespace pas_ros {
@@ -181,6 +182,25 @@ std::string text(const Json& obj, const std::string& key, const std::string& pat
   return v.str;
 }
 
+// The "prior" of a policy that corrects obs-orca and the config values its obs-orca used.
+void read_prior(const Json& doc, ModelGeometry& g) {
+  g.prior = text(doc, "prior", "");
+  if (g.prior != "obs-orca")
+    fail("metadata.json: prior '" + g.prior + "' (pas_driver computes obs-orca's action only)");
+  const Json& config = field(doc, "config", "");
+  const Json& orca = field(config, "robot_orca", "config.");
+  pas::RobotOrcaParams::for_each_field(g.robot_orca, [&](const char* key, auto& value,
+                                                         const pas::ParamRule&) {
+    using T = std::decay_t<decltype(value)>;
+    value = std::is_integral_v<T> ? static_cast<T>(integer(orca, key, "config.robot_orca."))
+                                  : static_cast<T>(number(orca, key, "config.robot_orca."));
+  });
+  const Json& sc = field(field(config, "env", "config."), "scenario", "config.env.");
+  g.robot_radius = number(sc, "robot_radius", "config.env.scenario.");
+  g.orca_radius_pad = number(sc, "orca_radius_pad", "config.env.scenario.");
+  g.robot_max_speed = number(sc, "robot_max_speed", "config.env.scenario.");
+}
+
 }  // namespace
 
 std::string zip_stored_member(const std::string& b, const std::string& suffix) {
@@ -270,6 +290,7 @@ ModelGeometry parse_model_geometry(const std::string& json) {
   g.laser_fov = number(laser, "fov", "laser.");
   g.range_min = number(laser, "range_min", "laser.");
   g.range_max = number(laser, "range_max", "laser.");
+  if (doc.fields.count("prior")) read_prior(doc, g);
   return g;
 }
 

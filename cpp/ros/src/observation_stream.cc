@@ -30,6 +30,7 @@ ObservationStream::ObservationStream(const DriverParams& p, tf2::BufferCore& tf,
       tf_(tf),
       hooks_(std::move(hooks)),
       stack_(p.grid, p.laser, p.grid_frames),
+      obs_orca_(p.obs_orca_params()),
       beams_(p.laser.num_beams),
       static_ids_(p.laser.num_beams),
       stack_buf_(static_cast<std::size_t>(p.grid_frames) * p.grid.num_cells()) {}
@@ -111,6 +112,7 @@ void ObservationStream::on_goal(const geometry_msgs::PoseStamped::ConstPtr& msg,
   ++episode_id_;
   pending_.reset();
   stack_.reset();
+  obs_orca_.reset();
   if (hooks_.stop) hooks_.stop(now.steady);  // the old goal's commands are void
   next_obs_due_ = ros::Time(0);
   ROS_INFO("pas_driver: new goal (%.2f, %.2f) in %s, episode %lld", goal_x_, goal_y_,
@@ -238,7 +240,12 @@ void ObservationStream::send_pending(const Now& now) {
 void ObservationStream::send_observation(const sensor_msgs::LaserScan& scan, const Pose2& base,
                                          const Pose2& laser, const ScanData& data,
                                          double scan_receipt, const Now& now) {
-  resample_scan(data, p_.laser, 0.0, beams_.data());
+  // The builder's beams are in the frame whose heading it is given: the laser's own for a
+  // map-aligned grid (its axes are the map's whatever that heading), base_link's for a
+  // heading-aligned one, whose axes are the robot's (the core's laser looks along the robot's
+  // heading), with the scan turned by the laser's mounting yaw.
+  const double heading = p_.grid.heading_aligned ? base.yaw : laser.yaw;
+  resample_scan(data, p_.laser, std::remainder(laser.yaw - heading, pas::kTwoPi), beams_.data());
   // People: the fresh PoseArray nearest the scan's stamp, in the map frame, else the built-in
   // detector.
   std::vector<pas::Circle> people;
@@ -262,9 +269,9 @@ void ObservationStream::send_observation(const sensor_msgs::LaserScan& scan, con
   // Every other return is static occupancy (walls, furniture, a person the detector missed):
   // classified where the laser is, painted by the core's rule on the grid centred on base_link.
   if (p_.static_returns)
-    static_returns(p_.laser, pas::Vec2(laser.x, laser.y), laser.yaw, beams_.data(), people,
+    static_returns(p_.laser, pas::Vec2(laser.x, laser.y), heading, beams_.data(), people,
                    p_.person_return_margin, static_ids_.data());
-  stack_.push(pas::Vec2(base.x, base.y), laser.yaw, beams_.data(), people,
+  stack_.push(pas::Vec2(base.x, base.y), heading, beams_.data(), people,
               p_.static_returns ? static_ids_.data() : nullptr);
   stack_.copy_stack(stack_buf_.data());
 
@@ -286,6 +293,15 @@ void ObservationStream::send_observation(const sensor_msgs::LaserScan& scan, con
   o.omega = tw.angular.z;
   o.goal_x = goal_x_;
   o.goal_y = goal_y_;
+  // obs-orca in this state, as the simulator's (CrowdEnv::orca_action): the robot's pose and
+  // velocity as sent, the people of this grid with their tracked velocities, no walls.
+  people_centres_.clear();
+  for (const pas::Circle& c : people) people_centres_.push_back(c.center);
+  const pas::Vec2 prior = obs_orca_.action(
+      {pas::Vec2(base.x, base.y), pas::Vec2(o.vx, o.vy), base.yaw, tw.linear.x},
+      pas::Vec2(goal_x_, goal_y_), people_centres_, scan.header.stamp.toSec());
+  o.obs_orca_action[0] = prior.x();
+  o.obs_orca_action[1] = prior.y();
   o.time_step = p_.time_step;
   o.resolution = p_.grid.resolution;
   o.num_frames = p_.grid_frames;

@@ -102,16 +102,16 @@ void ObservationStack::reset() {
   count_ = 0;
 }
 
-void ObservationStack::push(const pas::Vec2& robot, double laser_heading, const float* ranges,
+void ObservationStack::push(const pas::Vec2& robot, double heading, const float* ranges,
                             const std::vector<pas::Circle>& people,
                             const std::int16_t* static_ids) {
   const std::size_t cells = builder_.params().num_cells();
   head_ = (head_ + 1) % frames_;
   std::uint8_t* frame = &ring_[head_ * cells];
-  builder_.observation_from_scan(robot, laser_heading, ranges, people.data(),
+  builder_.observation_from_scan(robot, heading, ranges, people.data(),
                                  static_cast<int>(people.size()), frame);
   if (static_ids)
-    builder_.paint_returns(robot, laser_heading, ranges, static_ids, pas::kOccupied, frame);
+    builder_.paint_returns(robot, heading, ranges, static_ids, pas::kOccupied, frame);
   if (count_ == 0)  // pad the stack with the first frame
     for (int k = 0; k < frames_; ++k)
       if (k != head_) std::memcpy(&ring_[k * cells], frame, cells);

@@ -17,7 +17,7 @@ pas_lcm::observation_t make_obs(int frames, int rows) {
   pas_lcm::observation_t o{};
   o.utime = 1;
   o.seq = 1;
-  o.schema_version = 1;
+  o.schema_version = pas_ros::kSchemaVersion;
   o.kinematics = 1;
   o.time_step = 0.25;
   o.resolution = 0.1;
@@ -32,7 +32,7 @@ pas_lcm::velocity_cmd_t make_cmd() {
   pas_lcm::velocity_cmd_t c{};
   c.utime = 1;
   c.seq = 2;
-  c.schema_version = 1;
+  c.schema_version = pas_ros::kSchemaVersion;
   c.kinematics = 1;
   c.v = 0.3;
   c.omega = -0.2;
@@ -110,6 +110,25 @@ TEST(LcmGuard, MeaningChecked) {
   b = encode(ob);
   pas_lcm::observation_t o;
   EXPECT_EQ(pas_ros::decode_observation(b.data(), b.size(), &o), DecodeError::kOutOfRange);
+  ob = make_obs(1, 8);
+  ob.obs_orca_action[1] = std::numeric_limits<double>::infinity();
+  b = encode(ob);
+  EXPECT_EQ(pas_ros::decode_observation(b.data(), b.size(), &o), DecodeError::kNonFinite);
+  ob.obs_orca_action[1] = -1e3;
+  b = encode(ob);
+  EXPECT_EQ(pas_ros::decode_observation(b.data(), b.size(), &o), DecodeError::kOutOfRange);
+}
+
+TEST(LcmGuard, AnObservationOfSchemaVersion1IsNamedAsSuch) {
+  // Version 1's observation_t had no obs_orca_action: its fingerprint, then its fields.
+  auto b = encode(make_obs(1, 8));
+  for (int i = 0; i < 8; ++i)
+    b[i] = static_cast<std::uint8_t>(static_cast<std::uint64_t>(pas_ros::kObservationV1Hash) >>
+                                     (56 - 8 * i));
+  b.erase(b.begin() + 8 + 8 + 8 + 4 + 8 + 1 + 9 * 8, b.begin() + 8 + 8 + 8 + 4 + 8 + 1 + 11 * 8);
+  pas_lcm::observation_t o;
+  EXPECT_EQ(pas_ros::decode_observation(b.data(), b.size(), &o), DecodeError::kSchema);
+  EXPECT_STREQ(pas_ros::decode_error_name(DecodeError::kSchema), "schema_version");
 }
 
 TEST(LcmGuard, MutationFuzzNeverThrows) {

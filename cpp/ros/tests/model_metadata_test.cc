@@ -108,3 +108,39 @@ TEST(ModelMetadata, RefusesDamagedCompressedAndIncompleteFiles) {
   refused(make_zip({{"archive/extra/metadata.json", res}}), "grid.resolution is not");
   EXPECT_THROW(pas_ros::read_model_geometry("/nonexistent/policy.ts"), std::runtime_error);
 }
+
+TEST(ModelMetadata, APriorPolicyBringsItsObsOrcaValues) {
+  std::string meta = kMeta;
+  EXPECT_TRUE(pas_ros::parse_model_geometry(meta).prior.empty());
+  const std::string prior = R"( "prior": "obs-orca", "config": {
+   "robot_orca": {"neighbor_dist": 8.0, "max_neighbors": 7, "time_horizon": 4.0,
+                  "time_horizon_obst": 3.0, "safety_space": 0.05, "pref_speed": 1.25},
+   "env": {"scenario": {"robot_radius": 0.25, "orca_radius_pad": 0.02, "robot_max_speed": 1.5}}},)";
+  meta.insert(meta.find("\"format\""), prior);
+  const pas_ros::ModelGeometry g = pas_ros::parse_model_geometry(meta);
+  EXPECT_EQ(g.prior, "obs-orca");
+  EXPECT_EQ(g.robot_orca.neighbor_dist, 8.0);
+  EXPECT_EQ(g.robot_orca.max_neighbors, 7);
+  EXPECT_EQ(g.robot_orca.time_horizon, 4.0);
+  EXPECT_EQ(g.robot_orca.time_horizon_obst, 3.0);
+  EXPECT_EQ(g.robot_orca.safety_space, 0.05);
+  EXPECT_EQ(g.robot_orca.pref_speed, 1.25);
+  EXPECT_EQ(g.robot_radius, 0.25);
+  EXPECT_EQ(g.orca_radius_pad, 0.02);
+  EXPECT_EQ(g.robot_max_speed, 1.5);
+  auto refused = [](std::string m, const std::string& what, const std::string& with,
+                    const std::string& why) {
+    m.replace(m.find(what), what.size(), with);
+    try {
+      pas_ros::parse_model_geometry(m);
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << "accepted; expected: " << why;
+  };
+  refused(meta, "\"obs-orca\"", "\"gt-orca\"", "computes obs-orca's action only");
+  refused(meta, "\"pref_speed\": 1.25", "\"pref\": 1.25", "no config.robot_orca.pref_speed");
+  refused(meta, "\"max_neighbors\": 7", "\"max_neighbors\": 7.5", "is not an integer");
+  refused(meta, "\"orca_radius_pad\": 0.02,", "", "no config.env.scenario.orca_radius_pad");
+}

@@ -11,7 +11,10 @@ angle_increment, num_beams, range_min, range_max} (the core's beam layout, in th
 frame); ``steps``: per env step ``x, y, yaw`` (robot pose in map [m, rad]), ``vx, vy``
 (world-frame velocity [m/s]), ``v, omega`` (unicycle speed along the heading [m/s] and yaw rate
 [rad/s]), ``people`` ([[x, y], ...] the humans the core detected, map frame [m]) and ``scan``
-(the core's ranges [m], +inf for no return).
+(the core's ranges [m], +inf for no return); optional ``laser_yaw_beams`` (m, default 0): the
+laser is mounted on base_link turned by m beam increments (its x axis at m * angle_increment
+[rad] in base_link), so its scan is the core's shifted by m beams and its detections are turned
+with it.
 
 Per step, as the fake robot publishes them (one stamp for all): TF map -> base_link (yaw as a
 quaternion about z; base_link -> laser is a static identity), odometry (twist in base_link,
@@ -21,7 +24,7 @@ frame (DR-SPAAM's convention), then the scan. The player then waits for the
 driver's grid on /pas_driver/grid with that stamp, keeps it, and lets at least one time step
 pass (the driver samples observations every 0.25 s on the scan clock) before the next step.
 OUT.json: the grids (``data`` row-major int8, ``width``, ``height``, ``resolution``,
-``origin`` [x, y], ``stamp``) in step order; a step whose grid does not come within 5 s ends
+``origin`` [x, y], ``origin_yaw`` [rad], ``stamp``) in step order; a step whose grid does not come within 5 s ends
 the run with a non-zero exit status and a line saying which.
 """
 
@@ -74,7 +77,11 @@ def main():
     goal_pub = rospy.Publisher("move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
     pubs = (tf_pub, tf_static, odom_pub, det_pub, scan_pub, goal_pub)
     wait_for(lambda: all(p.get_num_connections() > 0 for p in pubs), 20, "pas_driver did not subscribe")
-    tf_static.publish(TFMessage([transform("base_link", "laser", 0, 0, 0, rospy.Time.now())]))
+    lz = world["laser"]
+    mount = world.get("laser_yaw_beams", 0)
+    mount_yaw = mount * lz["angle_increment"]
+    tf_static.publish(TFMessage([transform("base_link", "laser", 0, 0, mount_yaw,
+                                           rospy.Time.now())]))
     time.sleep(1.0)  # the driver's grid publisher sees this subscriber; its LCM link is up
 
     goal = PoseStamped()
@@ -84,7 +91,6 @@ def main():
     goal_pub.publish(goal)
     time.sleep(0.3)
 
-    lz = world["laser"]
     out = []
     for k, st in enumerate(world["steps"]):
         t0 = time.monotonic()
@@ -104,6 +110,7 @@ def main():
         odom_pub.publish(od)
         pa = PoseArray()
         pa.header.stamp, pa.header.frame_id = stamp, "laser"
+        c, s = math.cos(yaw + mount_yaw), math.sin(yaw + mount_yaw)  # the laser's axes
         for hx, hy in st["people"]:
             p = Pose()
             p.position.x = c * (hx - x) + s * (hy - y)
@@ -118,7 +125,9 @@ def main():
         sc.angle_max = lz["angle_min"] + lz["angle_increment"] * (lz["num_beams"] - 1)
         sc.scan_time = 0.1
         sc.range_min, sc.range_max = lz["range_min"], lz["range_max"]
-        sc.ranges = st["scan"]
+        # Laser beam j points along base_link angle angle_min + (j + mount) * increment: the
+        # core's beam j + mount.
+        sc.ranges = st["scan"][mount:] + st["scan"][:mount]
         scan_pub.publish(sc)
         key = stamp.to_nsec()
         wait_for(lambda: key in grids, 5, f"no grid for step {k}")
@@ -126,6 +135,8 @@ def main():
         out.append({"data": list(g.data), "width": g.info.width, "height": g.info.height,
                     "resolution": g.info.resolution,
                     "origin": [g.info.origin.position.x, g.info.origin.position.y],
+                    "origin_yaw": 2 * math.atan2(g.info.origin.orientation.z,
+                                                 g.info.origin.orientation.w),
                     "stamp": key})
         time.sleep(max(0.0, STEP_PERIOD - (time.monotonic() - t0)))
     json.dump(out, open(out_path, "w"))

@@ -14,9 +14,20 @@ actor's mean. The caller keeps `hidden` and zeroes it at the start of an episode
 the env's meaning (holonomic: desired map-frame velocity; unicycle: (dv, dtheta) per step) before
 the env's limits, which ``pas.infer`` applies (``action_to_command``) exactly as the env does.
 
+A policy that corrects obs-orca (``model.prior: obs-orca``) takes obs-orca's action in the same
+state as a fourth input,
+
+    forward(grid, state, hidden, prior float32 (1, 2)) -> (action, new hidden)
+
+in the env's action units (holonomic (vx, vy) [m/s], unicycle (dv [m/s], dtheta [rad])): on the
+robot the driver's ``observation_t.obs_orca_action``, in the parity check the simulator's
+``env.orca_actions(False, robot_orca)``. The driver's obs-orca knows no walls, so such a policy
+trained with walls (``env.scenario.layout`` or ``obstacles``) is refused here.
+
 Metadata (``metadata.json`` inside the archive, so that the sha256 covers it) records the grid
 shape and frames, the state layout, the kinematics and limits, the control period, the config
-hash and the parity result. It can be read without ``torch.jit.load`` (``read_metadata``), which
+hash and the parity result; a policy that corrects obs-orca also ``prior: "obs-orca"`` and its
+input (pas_driver then takes the robot ORCA's values from the metadata's config). It can be read without ``torch.jit.load`` (``read_metadata``), which
 ``pas.infer`` does only after the sha256 matched: a crafted TorchScript file can run code. It is
 stored uncompressed (checked here), so that pas_driver reads the grid geometry from the same file
 at start-up (cpp/ros/src/model_metadata.cc) and builds the grid the policy was trained on.
@@ -44,7 +55,7 @@ from torch import nn
 from pas.config import Config, config_hash, config_to_dict
 from pas.util import atomic_write_bytes
 
-__all__ = ["ExportedPolicy", "export_policy", "GoalSeeker", "export_goal_seeker", "build_metadata", "parity_check",
+__all__ = ["ExportedPolicy", "ExportedPriorPolicy", "export_policy", "GoalSeeker", "export_goal_seeker", "build_metadata", "parity_check",
            "record_observations", "verify_model_file", "read_metadata", "ModelFileError",
            "FORMAT", "FORMAT_VERSION", "PARITY_TOL"]
 
@@ -67,6 +78,15 @@ ACTION_MEANING = {
 }
 
 
+GRID_FRAME = {
+    False: "robot-centred, map-axis-aligned, oldest frame first, row index along +y, column "
+           "index along +x; frame k centred on the robot at its own time",
+    True: "robot-centred, heading-aligned, oldest frame first, row index along the robot's +y, "
+          "column index along its +x; frame k centred on the robot and in its heading at its own "
+          "time (not turned since)",
+}
+
+
 class ModelFileError(RuntimeError):
     """A policy file is missing, truncated, does not match its sha256 or has bad metadata."""
 
@@ -84,13 +104,33 @@ class ExportedPolicy(nn.Module):
         return self.policy(x, state, hidden)
 
 
+class ExportedPriorPolicy(nn.Module):
+    """``ExportedPolicy`` of a policy that corrects obs-orca: obs-orca's action as a fourth input."""
+
+    def __init__(self, on_robot: nn.Module):
+        super().__init__()
+        self.policy = on_robot
+
+    def forward(self, grid: torch.Tensor, state: torch.Tensor, hidden: torch.Tensor,
+                prior: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = grid.to(torch.float32) * 0.5
+        return self.policy(x, state, hidden, prior)
+
+
+PRIORS = ("obs-orca",)  # what the robot chain computes (observation_t.obs_orca_action)
+PRIOR_INPUT = {"dim": 2, "name": "prior", "source": "observation_t.obs_orca_action",
+               "meaning": "obs-orca's action in this state, in the action's units (holonomic: "
+                          "desired velocity (vx, vy) [m/s], map frame; unicycle: (dv [m/s], "
+                          "dtheta [rad]) per time_step), without walls"}
+
+
 # ---- metadata -----------------------------------------------------------------------------------
 
 
 def build_metadata(cfg: Config, rnn_hidden: int, source: str = "") -> dict:
     env, s = cfg.env, cfg.env.scenario
     kin = s.kinematics
-    return {
+    meta = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "method": cfg.method,
@@ -100,8 +140,7 @@ def build_metadata(cfg: Config, rnn_hidden: int, source: str = "") -> dict:
             "resolution": env.grid.resolution, "fov_radius": env.grid.fov_radius,
             "heading_aligned": env.grid.heading_aligned, "dtype": "uint8",
             "codes": "0 free, 1 unknown, 2 occupied (value = code / 2)",
-            "frame": "robot-centred, map-axis-aligned, oldest frame first, row index along +y, "
-                     "column index along +x; frame k centred on the robot at its own time",
+            "frame": GRID_FRAME[env.grid.heading_aligned],
         },
         "state": {"dim": len(STATE_LAYOUT[kin]), "layout": STATE_LAYOUT[kin], "frame": "map"},
         "hidden": {"dim": int(rnn_hidden), "reset": "zeros at the start of every episode"},
@@ -118,6 +157,10 @@ def build_metadata(cfg: Config, rnn_hidden: int, source: str = "") -> dict:
         "torch_version": torch.__version__,
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
+    if cfg.model.prior:  # absent otherwise: the files of policies without one stay as they were
+        meta["prior"] = cfg.model.prior
+        meta["prior_input"] = dict(PRIOR_INPUT)
+    return meta
 
 
 def read_metadata(path: str | Path) -> dict:
@@ -184,6 +227,9 @@ def check_metadata(meta: dict, where: str = "model") -> None:
                                  f"{meta['kinematics']}")
         if int(meta["hidden"]["dim"]) < 1:
             raise ModelFileError(f"{where}: hidden dim {meta['hidden']['dim']}")
+        if meta.get("prior") is not None and meta["prior"] not in PRIORS:
+            raise ModelFileError(f"{where}: prior {meta['prior']!r}: the robot chain computes "
+                                 f"{', '.join(PRIORS)} only")
         for k in ("time_step", "robot_max_speed", "robot_max_accel", "unicycle_max_dv",
                   "unicycle_max_dtheta"):
             if not float(meta["limits"][k]) > 0:
@@ -198,18 +244,24 @@ def check_metadata(meta: dict, where: str = "model") -> None:
 
 
 def record_observations(cfg: Config, agent, steps: int = 60, seed: int = 1000) -> list[dict]:
-    """Observations of one simulated robot driven by the eager agent (episode resets included)."""
+    """Observations of one simulated robot driven by the eager agent (episode resets included),
+    each with obs-orca's action in its state (``prior``, float32 (1, 2): what the driver sends
+    with an observation, and what a policy that corrects obs-orca is given)."""
     from pas.sim.envs import CrowdVectorEnv
 
     env = CrowdVectorEnv(1, cfg.env, seed_base=seed)
     obs, _ = env.reset()
     hidden = agent.initial_state(1)
     start = np.ones(1, bool)
+    orca = config_to_dict(cfg.robot_orca)
+    with_prior = bool(cfg.model.prior)
     out = []
     for _ in range(steps):
+        prior = env.orca_actions(False, orca)
         out.append({"grid": obs["grid"].copy(), "gt": obs["gt"].copy(),
-                    "state": obs["state"].copy(), "start": start.copy()})
-        actions, hidden = agent.act(obs, hidden, start, deterministic=True)
+                    "state": obs["state"].copy(), "start": start.copy(), "prior": prior})
+        actions, hidden = agent.act(obs, hidden, start, deterministic=True,
+                                    prior=prior if with_prior else None)
         obs, _, term, trunc, _ = env.step(actions)
         start = term | trunc
     env.close()
@@ -223,12 +275,17 @@ def parity_check(agent, scripted: torch.jit.ScriptModule, records: list[dict]) -
     h_ts = torch.zeros(1, int(agent.model.rnn_hidden))
     worst = 0.0
     key = agent.input_key
+    with_prior = bool(agent.model.prior)
     for r in records:
-        a_eager, h_eager = agent.act(r, h_eager, r["start"], deterministic=True)
+        a_eager, h_eager = agent.act(r, h_eager, r["start"], deterministic=True,
+                                     prior=r["prior"] if with_prior else None)
         if r["start"][0]:
             h_ts = torch.zeros_like(h_ts)
         grid = torch.from_numpy(np.ascontiguousarray(r[key]))
-        a_ts, h_ts = scripted(grid, torch.from_numpy(r["state"]), h_ts)
+        inputs = (grid, torch.from_numpy(r["state"]), h_ts)
+        if with_prior:
+            inputs += (torch.from_numpy(np.asarray(r["prior"], np.float32)),)
+        a_ts, h_ts = scripted(*inputs)
         worst = max(worst, float(np.max(np.abs(a_eager - a_ts.numpy()))))
     return worst
 
@@ -237,7 +294,8 @@ def parity_check(agent, scripted: torch.jit.ScriptModule, records: list[dict]) -
 
 
 def script_module(agent) -> torch.jit.ScriptModule:
-    wrapper = ExportedPolicy(agent.on_robot_module()).eval()
+    wrap = ExportedPriorPolicy if agent.model.prior else ExportedPolicy
+    wrapper = wrap(agent.on_robot_module()).eval()
     try:
         return torch.jit.script(wrapper)
     except Exception as e:  # noqa: BLE001 - fall back to tracing a fixed-shape graph
@@ -248,6 +306,8 @@ def script_module(agent) -> torch.jit.ScriptModule:
         sd = 7 if cfg.env.scenario.kinematics == "unicycle" else 4
         ex = (torch.zeros(1, cfg.env.obs_frames, g, g, dtype=torch.uint8), torch.zeros(1, sd),
               torch.zeros(1, int(agent.model.rnn_hidden)))
+        if agent.model.prior:
+            ex += (torch.zeros(1, 2),)
         return torch.jit.trace(wrapper, ex)
 
 
@@ -255,9 +315,20 @@ def export_policy(agent, out: str | Path, source: str = "", parity_steps: int = 
                   seed: int = 1000) -> dict:
     """Scripts `agent`, checks parity, writes `out` and `out`.sha256 atomically; returns metadata."""
     out = Path(out)
-    if agent.config.model.grid_input == "gt":
-        raise ValueError(f"method {agent.config.method} needs ground-truth grids, which a robot "
+    cfg = agent.config
+    if cfg.model.grid_input == "gt":
+        raise ValueError(f"method {cfg.method} needs ground-truth grids, which a robot "
                          "does not have; export an observation-grid method")
+    if cfg.model.prior and cfg.model.prior not in PRIORS:
+        raise ValueError(f"model.prior {cfg.model.prior}: the robot chain computes "
+                         f"{', '.join(PRIORS)} only")
+    if cfg.model.prior and cfg.env.has_walls():
+        raise ValueError(f"this policy corrects {cfg.model.prior} and was trained with walls "
+                         f"(env.scenario.layout {cfg.env.scenario.layout_text()}, "
+                         f"{len(cfg.env.scenario.obstacles)} obstacles): the simulator's "
+                         f"{cfg.model.prior} avoids the walls it sees, the driver's knows none "
+                         "(it has no polygons), so the robot would give it another prior than "
+                         "training did; export a policy trained in the open")
     scripted = script_module(agent)
     records = record_observations(agent.config, agent, parity_steps, seed)
     worst = parity_check(agent, scripted, records)

@@ -7,8 +7,11 @@ the sha256 beside the file must match; the metadata (read from the archive witho
 must be complete and agree with what the driver expects (``--kinematics``, ``--time-step``,
 ``--grid-frames``, ``--grid-size``, ``--grid-resolution``, each optional, named like the driver's
 parameters; the launch files pass the driver's kinematics); ``torch.jit.load``; a probe forward
-pass with the metadata's shapes must return a finite (1, 2) action and a hidden state of the declared size; then ~20 warm-up calls (TorchScript's
-first calls are slow) while the heartbeat says "warming up"; then "ready".
+pass with the metadata's shapes must return a finite (1, 2) action and a hidden state of the
+declared size; then ~20 warm-up calls (TorchScript's first calls are slow) while the heartbeat says
+"warming up"; then "ready". A policy that corrects obs-orca (metadata ``prior: "obs-orca"``) is
+given each observation's ``obs_orca_action`` (the driver's obs-orca action in that state) as its
+fourth input; other policies take three and never read it.
 
 Running: every received message goes through the guarded decoder (``pas.lcm_msgs``); hostile or
 mismatched messages (grid shape, resolution, control period or kinematics other than the model's)
@@ -165,6 +168,8 @@ class PolicyRunner:
         self.hidden = torch.zeros(1, self.hidden_dim)
         self._grid = torch.zeros(1, self.frames, self.rows, self.cols, dtype=torch.uint8)
         self._state = torch.zeros(1, self.state_dim)
+        # a policy that corrects obs-orca: obs-orca's action is its fourth input (export.py)
+        self.prior = self.meta.get("prior")
         self.probe()
 
     def probe(self) -> None:
@@ -172,11 +177,13 @@ class PolicyRunner:
         torch = self.torch
         try:
             with torch.inference_mode():
-                a, h = self.module(self._grid, self._state, torch.zeros(1, self.hidden_dim))
+                a, h = self._forward(self._grid, self._state, torch.zeros(1, self.hidden_dim),
+                                     torch.zeros(1, 2))
         except Exception as e:  # noqa: BLE001
+            prior = f", {self.prior} action 1x2" if self.prior else ""
             raise ModelFileError(f"probe forward pass failed with the metadata's shapes "
                                  f"(grid 1x{self.frames}x{self.rows}x{self.cols}, state "
-                                 f"1x{self.state_dim}, hidden 1x{self.hidden_dim}): "
+                                 f"1x{self.state_dim}, hidden 1x{self.hidden_dim}{prior}): "
                                  f"{str(e).splitlines()[0] if str(e) else type(e).__name__}") \
                 from None
         if tuple(a.shape) != (1, 2) or tuple(h.shape) != (1, self.hidden_dim):
@@ -184,6 +191,12 @@ class PolicyRunner:
                                  f"metadata says (1, 2) / (1, {self.hidden_dim})")
         if not bool(torch.isfinite(a).all()):
             raise ModelFileError("probe: non-finite action on an all-free grid")
+
+    def _forward(self, grid, state, hidden, prior):
+        """The module's step; `prior` (1, 2) is passed only to a policy that takes it."""
+        if self.prior:
+            return self.module(grid, state, hidden, prior)
+        return self.module(grid, state, hidden)
 
     def warm_up(self, calls: int = 20, between=None) -> None:
         torch = self.torch
@@ -193,7 +206,7 @@ class PolicyRunner:
             for _ in range(calls):
                 g = torch.randint(0, 3, self._grid.shape, dtype=torch.uint8, generator=gen)
                 s = torch.randn(self._state.shape, generator=gen)
-                _, h = self.module(g, s, h)
+                _, h = self._forward(g, s, h, torch.randn(1, 2, generator=gen) * 0.1)
                 if between is not None:
                     between()
 
@@ -232,8 +245,9 @@ class PolicyRunner:
         grid = torch.frombuffer(bytearray(obs.grid), dtype=torch.uint8).view(
             1, self.frames, self.rows, self.cols)
         state = torch.from_numpy(self.state_vector(obs)).view(1, self.state_dim)
+        prior = torch.tensor([list(obs.obs_orca_action)], dtype=torch.float32)
         with torch.inference_mode():
-            a, h = self.module(grid, state, self.hidden)
+            a, h = self._forward(grid, state, self.hidden, prior)
         self.hidden = h
         return a[0].numpy()
 

@@ -2,7 +2,8 @@
 
 Where the generated package comes from (generated code is a build product, never committed):
 
-1. ``import pas_lcm`` (a wheel built with lcm present installs it beside ``pas``);
+1. ``import pas_lcm`` (a wheel built with lcm present installs it beside ``pas``), when its types
+   have the fields of this pas's ``msgs/*.lcm`` (one of another version of pas is passed over);
 2. the folder in ``$PAS_LCMTYPES_PATH`` (e.g. ``build/msgs/python`` of a CMake build);
 3. ``build*/msgs/python`` of this source checkout;
 4. an on-demand ``lcm-gen --python`` run on this checkout's ``msgs/*.lcm`` into
@@ -23,6 +24,7 @@ import hashlib
 import importlib
 import math
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -33,12 +35,15 @@ from pathlib import Path
 from pas.resources import current_clone, data_dir
 
 __all__ = [
-    "SCHEMA_VERSION", "OBS_CHANNEL", "CMD_CHANNEL", "HEARTBEAT_CHANNEL", "MAX_GRID_CELLS",
+    "SCHEMA_VERSION", "OBSERVATION_V1_FINGERPRINT", "OBS_CHANNEL", "CMD_CHANNEL", "HEARTBEAT_CHANNEL", "MAX_GRID_CELLS",
     "KIN_HOLONOMIC", "KIN_UNICYCLE", "types", "MessageRejected", "RejectCounter",
     "decode_observation", "decode_velocity_cmd", "decode_heartbeat", "decode_any",
 ]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # of the message set (msgs/*.lcm): 2 since observation_t carries obs_orca_action
+# observation_t's fingerprint in version 1 (before obs_orca_action): rejected as "schema_version",
+# so that an old driver or replay log is named as such rather than as an unknown type
+OBSERVATION_V1_FINGERPRINT = bytes.fromhex("11b62bbf710401dc")
 OBS_CHANNEL = "PAS_OBSERVATION"
 CMD_CHANNEL = "PAS_VELOCITY_CMD"
 HEARTBEAT_CHANNEL = "PAS_HEARTBEAT"
@@ -144,11 +149,42 @@ def _up_to_date(folder: Path) -> bool:
     return all((pkg / f"{t}.py").stat().st_mtime >= newest_src for t in _TYPE_NAMES)
 
 
+_COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
+_STRUCT = re.compile(r"struct\s+(\w+)\s*\{(.*?)\}", re.S)
+_FIELD = re.compile(r"([A-Za-z_][\w.]*)\s+([A-Za-z_]\w*)\s*(?:\[[^\]]*\]\s*)*;")
+
+
+def _definitions() -> dict:
+    """{type name: [(field, type), ...]} of the message files this pas reads (``_lcm_files``)."""
+    out = {}
+    for f in _lcm_files():
+        for name, body in _STRUCT.findall(_COMMENT.sub("", f.read_text())):
+            out[name] = _FIELD.findall(body)
+    return out
+
+
+def _fits_definitions(pkg) -> bool:
+    """Whether a generated package has every type with the fields, in order and of the types, of
+    this pas's message files (an installed pas_lcm of another version of pas has not)."""
+    for name, fields in _definitions().items():
+        cls = getattr(pkg, name, None)
+        if cls is None or list(zip(cls.__typenames__, cls.__slots__)) != fields:
+            return False
+    return True
+
+
 def _load_package():
     try:
-        return importlib.import_module("pas_lcm")
+        pkg = importlib.import_module("pas_lcm")
     except ImportError:
-        pass
+        pkg = None
+    if pkg is not None:
+        if _fits_definitions(pkg):
+            return pkg
+        # Generated from other message files (an older pas installed beside this one): passed
+        # over, so that this pas never speaks another schema than its own.
+        for name in [m for m in sys.modules if m == "pas_lcm" or m.startswith("pas_lcm.")]:
+            del sys.modules[name]
     for folder in _candidate_dirs():
         if _up_to_date(folder):
             break
@@ -232,6 +268,11 @@ def decode_observation(data):
     """observation_t from raw bytes, or ``MessageRejected``."""
     cls = types.observation_t
     header = _fixed_size(cls)
+    if isinstance(data, (bytes, bytearray, memoryview)) and \
+            bytes(data[:8]) == OBSERVATION_V1_FINGERPRINT:
+        raise MessageRejected("schema_version", f"observation_t of version 1 (no obs_orca_action); "
+                                                f"this pas reads version {SCHEMA_VERSION}: update "
+                                                f"the driver (or re-make the replay log)")
     _check_frame(data, cls, None)
     if len(data) < header:
         raise MessageRejected("truncated", f"{len(data)} bytes, header is {header}")
@@ -250,6 +291,11 @@ def decode_observation(data):
     for name in ("vx", "vy", "v", "omega"):
         if abs(getattr(msg, name)) > MAX_ABS_SPEED:
             raise MessageRejected("out_of_range", name)
+    for a in msg.obs_orca_action:  # [m/s] or (dv [m/s], dtheta [rad])
+        if not math.isfinite(a):
+            raise MessageRejected("non_finite", "obs_orca_action")
+        if abs(a) > MAX_ABS_SPEED:
+            raise MessageRejected("out_of_range", "obs_orca_action")
     if not 0 < msg.time_step <= 10 or not 0 < msg.resolution <= 10:
         raise MessageRejected("out_of_range", "time_step or resolution")
     if not (1 <= msg.num_frames <= 64 and 8 <= msg.rows <= 1024 and 8 <= msg.cols <= 1024):
@@ -302,6 +348,8 @@ def decode_any(data):
     if not isinstance(data, (bytes, bytearray, memoryview)) or len(data) < 8:
         raise MessageRejected("truncated", "shorter than a fingerprint")
     fp = bytes(data[:8])
+    if fp == OBSERVATION_V1_FINGERPRINT:
+        return "observation_t", decode_observation(data)  # rejected, naming the version
     for name, dec in _DECODERS.items():
         if getattr(types, name)._get_packed_fingerprint() == fp:
             return name, dec(data)

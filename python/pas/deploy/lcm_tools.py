@@ -464,7 +464,8 @@ def _describe(name: str, m) -> str:
     if name == "observation_t":
         return (f"seq {m.seq} ep {m.episode_id} kin {m.kinematics} pos ({m.x:.2f}, {m.y:.2f}) "
                 f"th {m.theta:.2f} v ({m.vx:.2f}, {m.vy:.2f}) goal ({m.goal_x:.2f}, "
-                f"{m.goal_y:.2f}) grid {m.num_frames}x{m.rows}x{m.cols}")
+                f"{m.goal_y:.2f}) obs-orca ({m.obs_orca_action[0]:.3f}, "
+                f"{m.obs_orca_action[1]:.3f}) grid {m.num_frames}x{m.rows}x{m.cols}")
     if name == "velocity_cmd_t":
         vals = f"v {m.v:.3f} omega {m.omega:.3f}" if m.kinematics else \
             f"vx {m.vx:.3f} vy {m.vy:.3f}"

@@ -38,6 +38,7 @@
 #include "pas_ros/command_gate.h"
 #include "pas_ros/lcm_guard.h"
 #include "pas_ros/model_metadata.h"
+#include "pas_ros/obs_orca.h"
 #include "pas_ros/observation_stream.h"
 #include "pas_ros/scan_conversion.h"
 
@@ -70,6 +71,12 @@ struct DriverParams {
   // (DR-SPAAM answers a scan tens of ms after it), then the newest is used; < time_step.
   double detections_wait = 0.15;
   ClusterParams detector;
+  // obs-orca's action, sent with every observation (the prior of a policy that corrects
+  // obs-orca): robot_orca_<name> (config robot_orca.*), robot_radius, orca_radius_pad,
+  // robot_max_speed (config env.scenario.*), tracker_gate. A model that corrects obs-orca
+  // brings its values. Its time step, kinematics and person radius are the driver's own
+  // (obs_orca_params()), whatever these hold.
+  ObsOrcaParams obs_orca;
   GateParams gate;
   double publish_rate = 20.0;       // cmd_vel rate while active or zeroing [Hz], >= 10
   double scan_timeout = 0.5;        // [s] since the last valid scan
@@ -80,6 +87,7 @@ struct DriverParams {
   std::string latency_log;          // CSV of per-observation latencies ("" = none)
   bool publish_receipts = true;     // the receipt log on ~receipts (receipt_log.h)
   std::string model;                // the policy file: its metadata sets the policy input
+  std::string model_prior;          // the model's prior ("obs-orca": it corrects obs-orca; "")
 
   // Where read() finds a parameter: the ROS parameter server (from_ros, pas_driver) or
   // rosrun-style name:=value arguments (pas_replay). get() leaves `v` unchanged when the key is
@@ -96,8 +104,11 @@ struct DriverParams {
   static DriverParams read(const Source& src);                // the one parameter block
   static DriverParams from_ros(const ros::NodeHandle& pnh);  // read() from ~ of pas_driver
   void validate() const;
-  // Kinematics, time step, grid and laser layout from the model; each parameter named in
-  // `given` must already agree, else std::invalid_argument with one line naming every mismatch.
+  // obs_orca with the driver's time_step, kinematics and person_radius.
+  ObsOrcaParams obs_orca_params() const;
+  // Kinematics, time step, grid and laser layout from the model, and for a policy that corrects
+  // obs-orca the values of its obs-orca; each parameter named in `given` must already agree, else
+  // std::invalid_argument with one line naming every mismatch.
   void take_model_geometry(const ModelGeometry& g, const std::vector<std::string>& given);
 };
 

@@ -16,7 +16,12 @@
 
 namespace pas_ros {
 
-constexpr std::int32_t kSchemaVersion = 1;
+// The layout version of the pas_lcm message set (msgs/*.lcm): 2 since observation_t carries
+// obs-orca's action.
+constexpr std::int32_t kSchemaVersion = 2;
+// The fingerprint of version 1's observation_t (no obs_orca_action): such a message is rejected
+// as kSchema (an old driver or replay log), not as another type.
+constexpr std::int64_t kObservationV1Hash = 0x11b62bbf710401dcLL;
 constexpr std::int32_t kMaxGridCells = 64 * 1024 * 1024;
 
 enum class DecodeError : int {
@@ -25,7 +30,7 @@ enum class DecodeError : int {
   kWrongType,    // fingerprint of another type
   kBadSize,      // size differs from what the message's own lengths imply
   kBadLength,    // a length field out of bounds or inconsistent
-  kSchema,       // schema_version differs
+  kSchema,       // schema_version differs, or an observation_t of version 1
   kNonFinite,    // NaN or inf in a float field
   kOutOfRange,   // a value outside its documented range
   kCount

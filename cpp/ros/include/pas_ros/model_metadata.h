@@ -8,6 +8,8 @@
 
 #include <string>
 
+#include "pas/crowd.h"
+
 namespace pas_ros {
 
 struct ModelGeometry {
@@ -20,6 +22,12 @@ struct ModelGeometry {
   bool heading_aligned = false;
   int num_beams = 0;            // the grid builder's laser layout
   double laser_fov = 0, range_min = 0, range_max = 0;
+  // A policy that corrects obs-orca (metadata "prior": "obs-orca"; empty: none) and the values its
+  // obs-orca had in training: the resolved config's robot_orca and env.scenario's robot_radius,
+  // orca_radius_pad and robot_max_speed (metadata "config"), which the driver then takes.
+  std::string prior;
+  pas::RobotOrcaParams robot_orca;
+  double robot_radius = 0, orca_radius_pad = 0, robot_max_speed = 0;
 };
 
 // The "archive/extra/metadata.json" member of a zip held in `bytes` (stored, not deflated).

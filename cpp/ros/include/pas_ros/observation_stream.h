@@ -29,6 +29,7 @@
 #include <tf2_msgs/TFMessage.h>
 
 #include "pas_lcm/observation_t.hpp"
+#include "pas_ros/obs_orca.h"
 #include "pas_ros/scan_conversion.h"
 
 namespace pas_ros {
@@ -125,6 +126,8 @@ class ObservationStream {
   ros::Time last_tf_receipt_;
   Hooks hooks_;
   ObservationStack stack_;
+  ObsOrca obs_orca_;  // obs-orca's action of each observation; reset with every new goal
+  std::vector<pas::Vec2> people_centres_;
   std::vector<float> beams_;
   std::vector<std::int16_t> static_ids_;  // per builder beam: >= 0 a static return
   std::vector<std::uint8_t> stack_buf_;

@@ -42,26 +42,33 @@ void resample_scan(const ScanData& s, const pas::LaserParams& out_params, double
 // within person_radius + margin of a detection is that person's (margin for the detector's
 // position error and a body wider than person_radius), and every other return is static: a wall,
 // furniture, or a person the detector missed. A reading of 0 (-inf in REP-117: something nearer
-// than range_min) is none: it says something is there, not where. `laser` is the sensor's pose in
-// the people's frame (x, y, heading of its x axis); `layout` the builder's beams. Which returns
+// than range_min) is none: it says something is there, not where. `laser` is the sensor's position
+// in the people's frame, `laser_heading` the yaw there of the frame the resampled beams are in
+// (the one ObservationStack::push is given); `layout` the builder's beams. Which returns
 // are near enough to be painted is GridBuilder::paint_returns' rule (fov_radius, range_max).
 void static_returns(const pas::LaserParams& layout, const pas::Vec2& laser, double laser_heading,
                     const float* ranges, const std::vector<pas::Circle>& people, double margin,
                     std::int16_t* out);
 
 // The stack of the last num_frames observation grids O_t, oldest first, each centred on the
-// robot position of its own time, padded with the first frame after reset().
+// robot position of its own time, padded with the first frame after reset(). As in the core env
+// (CrowdEnv::observe), each frame is painted once, at its own time, and kept as painted: with a
+// heading-aligned grid (GridParams::heading_aligned) frame k lies in the robot's axes of its own
+// time, and a turn since then is not undone in the older frames (nor are they re-rendered).
 class ObservationStack {
  public:
   ObservationStack(const pas::GridParams& grid, const pas::LaserParams& laser, int num_frames);
 
   void reset();  // new episode: the next frame fills the whole stack
-  // Builds O_t from resampled ranges (builder layout), the robot position and laser heading in
-  // the map frame, and person disks in the map frame; pushes it. static_ids (optional, one per
-  // builder beam, static_returns()): the beams >= 0 paint their end points occupied, as the core
-  // env paints its laser's wall returns (GridBuilder::paint_returns after observation_from_scan,
-  // CrowdEnv::observe_walls).
-  void push(const pas::Vec2& robot, double laser_heading, const float* ranges,
+  // Builds O_t from resampled ranges (builder layout), the robot position and `heading` in the
+  // map frame, and person disks in the map frame; pushes it. `heading`: the yaw of the frame the
+  // ranges' beams are in (GridBuilder's sensor axis), which is also the grid's x axis when it is
+  // heading-aligned: the laser's for a map-aligned grid, base_link's for a heading-aligned one
+  // (the scan resampled by the laser's mounting yaw, resample_scan). static_ids (optional, one
+  // per builder beam, static_returns()): the beams >= 0 paint their end points occupied, as the
+  // core env paints its laser's wall returns (GridBuilder::paint_returns after
+  // observation_from_scan, CrowdEnv::observe_walls).
+  void push(const pas::Vec2& robot, double heading, const float* ranges,
             const std::vector<pas::Circle>& people, const std::int16_t* static_ids = nullptr);
 
   int num_frames() const { return frames_; }

@@ -1,0 +1,163 @@
+// obs-orca on the robot side (ObsOrca: the tracker's velocities, person_radius disks, the core's
+// planner) against the core env's own obs-orca (CrowdEnv::orca_action(false, ...)) on simulated
+// streams (an align test): the paper's holonomic robot among humans of one radius (0.35 m, the
+// driver's person_radius) and the Turtlebot's unicycle (humans 0.3 m, configs/turtlebot.yaml),
+// each driven by obs-orca through 40 test episodes. The detections the driver would get are the
+// env's (a perfect detector), centres only and in the env's order, one observation per step.
+// Wherever the tracker's association is the simulator's identities the velocities and the actions
+// must be equal bit for bit; the steps where it is not are counted and printed, and must be rare.
+#include "pas_ros/obs_orca.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include "pas/crowd.h"
+
+namespace {
+
+struct StreamCounts {
+  int steps = 0, with_people = 0, misassociated = 0;
+  int matched = 0;  // detections with a velocity (seen the step before, by the simulator)
+  double worst_misassociated = 0.0;  // largest |action difference| on those steps
+};
+
+// Plays `episodes` test episodes under the env's obs-orca; ObsOrca beside it on every step.
+StreamCounts play(const pas::EnvParams& env_params, const pas::RobotOrcaParams& orca,
+                  double person_radius, int episodes, double gate = 0.75) {
+  pas_ros::ObsOrcaParams p;
+  p.tracker_gate = gate;
+  p.orca = orca;
+  p.body = pas::RobotOrcaBody::of(env_params.scenario);
+  p.person_radius = person_radius;
+  pas_ros::ObsOrca robot_side(p);
+  pas::CrowdEnv env(env_params);
+  StreamCounts n;
+  const double dt = env_params.scenario.time_step;
+  for (int e = 0; e < episodes; ++e) {
+    env.reset(1000 + e);
+    robot_side.reset();
+    std::vector<int> prev_ids;
+    for (int t = 0; t < env_params.scenario.max_steps; ++t) {
+      std::vector<pas::Vec2> centres;
+      std::vector<int> ids, expected;
+      for (const pas::Detection& d : env.detections()) {
+        centres.push_back(d.disk.center);
+        ids.push_back(d.id);
+        // The simulator's tracker: a human seen the step before has a velocity, a phantom never.
+        const auto at = std::find(prev_ids.begin(), prev_ids.end(), d.id);
+        expected.push_back(d.id < 0 || at == prev_ids.end() ? -1
+                                                            : static_cast<int>(at - prev_ids.begin()));
+        n.matched += expected.back() >= 0;
+      }
+      const pas::RobotOrcaState state{env.robot_position(), env.robot_velocity(),
+                                      env.robot_heading(), env.robot_speed_command()};
+      const pas::Vec2 mine = robot_side.action(state, env.goal(), centres, t * dt);
+      const pas::Vec2 core = env.orca_action(false, orca);
+      ++n.steps;
+      n.with_people += !centres.empty();
+      if (robot_side.tracker().matches() == expected) {
+        EXPECT_EQ(mine, core) << "seed " << 1000 + e << " step " << t;
+        // The velocities themselves are the simulator's tracker's (a phantom's: zero).
+        for (std::size_t j = 0; j < ids.size(); ++j)
+          EXPECT_EQ(robot_side.tracker().velocities()[j],
+                    ids[j] >= 0 ? env.observed_velocities()[ids[j]] : pas::Vec2(0, 0))
+              << "seed " << 1000 + e << " step " << t << " detection " << j;
+      } else {
+        ++n.misassociated;
+        n.worst_misassociated = std::max(n.worst_misassociated, (mine - core).norm());
+      }
+      prev_ids = ids;
+      const pas::StepResult r = env.step(core.x(), core.y());
+      if (r.terminated || r.truncated) break;
+    }
+  }
+  return n;
+}
+
+void report(const char* name, const StreamCounts& n) {
+  std::printf("[ parity   ] %s: %d steps (%d with people, %d detections tracked), association "
+              "differs on %d (%.2f%%), largest action difference there %.3g\n",
+              name, n.steps, n.with_people, n.matched, n.misassociated,
+              100.0 * n.misassociated / n.steps, n.worst_misassociated);
+}
+
+}  // namespace
+
+TEST(ObsOrcaAlignTest, HolonomicPaperRobotEqualsTheCoreWhereAssociated) {
+  pas::EnvParams p;
+  p.scenario.human_radius_min = p.scenario.human_radius_max = 0.35;
+  pas::RobotOrcaParams orca;  // the config's defaults (pref_speed 2 m/s)
+  const StreamCounts n = play(p, orca, 0.35, 40);
+  report("holonomic", n);
+  EXPECT_GT(n.with_people, n.steps / 2);
+  EXPECT_LT(n.misassociated, n.steps / 50);
+}
+
+TEST(ObsOrcaAlignTest, TurtlebotUnicycleEqualsTheCoreWhereAssociated) {
+  pas::EnvParams p;  // configs/turtlebot.yaml's env
+  pas::ScenarioParams& s = p.scenario;
+  s.kinematics = pas::Kinematics::kUnicycle;
+  s.robot_max_speed = 0.5;
+  s.num_humans = 4;
+  s.human_radius_min = s.human_radius_max = 0.3;
+  s.human_speed_min = s.human_speed_max = 0.5;
+  s.orca_safety_space = 0.25;
+  const StreamCounts n = play(p, pas_ros::ObsOrcaParams::turtlebot_orca(), 0.3, 40);
+  report("unicycle", n);
+  EXPECT_GT(n.with_people, n.steps / 2);
+  EXPECT_LT(n.misassociated, n.steps / 50);
+}
+
+TEST(ObsOrcaAlignTest, CrowdedHolonomicCountsTheMisassociations) {
+  // 20 humans on the 4 m circle at up to 1.5 m/s: people pass close and fast, which is where a
+  // nearest-neighbour association can swap identities.
+  pas::EnvParams p;
+  p.scenario.num_humans = 20;
+  p.scenario.human_radius_min = p.scenario.human_radius_max = 0.35;
+  const StreamCounts n = play(p, pas::RobotOrcaParams(), 0.35, 100);
+  report("holonomic, 20 humans", n);
+  EXPECT_LT(n.misassociated, n.steps / 20);
+  // The negative control: a gate shorter than most steps loses the tracks, and the comparison
+  // sees it (the actions differ).
+  const StreamCounts blind = play(p, pas::RobotOrcaParams(), 0.35, 10, 0.05);
+  report("holonomic, 20 humans, gate 0.05 m", blind);
+  EXPECT_GT(blind.misassociated, blind.steps / 2);
+  EXPECT_GT(blind.worst_misassociated, 0.1);
+}
+
+TEST(ObsOrcaAlignTest, FaultyDetectorCountsTheMisassociations) {
+  // configs/robust.yaml's worst detector: 20 % missed, 0.1 m noise, 0.5 phantoms per scan (of
+  // the average human's size, 0.35 m here), one scan late. A miss breaks a track in both
+  // trackers alike; a phantom near where a missed person was is matched by the robot's tracker
+  // and never by the simulator's.
+  pas::EnvParams p;
+  p.scenario.human_radius_min = p.scenario.human_radius_max = 0.35;
+  p.detector.miss_prob = 0.2;
+  p.detector.position_noise = 0.1;
+  p.detector.false_positives = 0.5;
+  p.detector.latency_steps = 1;
+  const StreamCounts n = play(p, pas::RobotOrcaParams(), 0.35, 100);
+  report("holonomic, faulty detector", n);
+  EXPECT_LT(n.misassociated, n.steps / 10);
+}
+
+TEST(ObsOrca, ParametersAreCheckedWithTheDriversNames) {
+  pas_ros::ObsOrcaParams p;
+  p.validate();
+  p.orca.time_horizon = 0.0;
+  try {
+    pas_ros::ObsOrca bad(p);
+    FAIL() << "accepted time_horizon 0";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("robot_orca_time_horizon"), std::string::npos);
+  }
+  p = pas_ros::ObsOrcaParams();
+  p.person_radius = -0.1;
+  EXPECT_THROW(pas_ros::ObsOrca{p}, std::invalid_argument);
+  p = pas_ros::ObsOrcaParams();
+  p.tracker_gate = 0.0;
+  EXPECT_THROW(pas_ros::ObsOrca{p}, std::invalid_argument);
+}
