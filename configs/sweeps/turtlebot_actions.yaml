@@ -23,7 +23,7 @@ resources:                  # one run at a time: its learner and its actor threa
   num_gpus: 0
 max_retries: 1
 gt_vae:
-  checkpoint: docs/results/pas_vae_turtlebot/gt_vae.pt
+  checkpoint: docs/results/pas_vae_turtlebot/previous/gt_vae.pt
 methods:
   obs-orca:                 # deterministic on the test seeds: one run is the row
     config: [configs/turtlebot.yaml]

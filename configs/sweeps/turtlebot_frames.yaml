@@ -29,7 +29,7 @@ methods:
     config: [configs/quick_fast.yaml, configs/turtlebot.yaml]
     overrides:
       model: {action_dist: squashed, state_frame: robot}
-      ppo: {gt_vae: docs/results/pas_vae_turtlebot/gt_vae.pt}
+      ppo: {gt_vae: docs/results/pas_vae_turtlebot/previous/gt_vae.pt}
   tb-body:
     method: pas-vae
     config: [configs/quick_fast.yaml, configs/turtlebot.yaml]

@@ -6,6 +6,7 @@ env:
     time_step: 0.25
     max_steps: 200
     num_humans: 4
+    robot_visible: 0.0
     human_radius_min: 0.3
     human_radius_max: 0.3
     human_speed_min: 0.5
@@ -33,6 +34,15 @@ env:
     progress_factor: 2.0
     spin_penalty: 2.0
     back_penalty: 2.0
+    layout: open
+    corridor_width: 3.0
+    corridor_length: 12.0
+    corner_arm_width: 2.5
+    corner_arm_length: 6.0
+    wall_thickness: 0.2
+    layout_angle: 0.0
+    layout_mirror: 0.0
+    obstacles: []
   laser:
     num_beams: 1440
     fov: 6.283185307179586
@@ -42,7 +52,7 @@ env:
     size: 50
     resolution: 0.2
     fov_radius: 3.0
-    heading_aligned: false
+    heading_aligned: true
   detector:
     miss_prob: 0.0
     false_positives: 0.0
@@ -77,6 +87,10 @@ model:
   critic_hidden:
   - 128
   - 32
+  action_dist: squashed
+  state_frame: robot
+  rl_features: false
+  prior: obs-orca
 ppo:
   num_envs: 32
   num_steps: 32
@@ -92,16 +106,20 @@ ppo:
   learning_rate: 0.0003
   adam_eps: 1.0e-05
   max_grad_norm: 0.5
-  total_steps: 1000000
+  total_steps: 500736
   pas_coef: 0.1
   kl_coef: 0.00025
   est_coef: 0.0
+  rl_trains_encoder: true
   encoder_epochs: 1
   norm_refresh_stride: 4
   gt_vae: gt_vae.pt
   anneal_lr: true
   anneal_knee_frac: 0.75
   anneal_knee_lr: 3.0e-05
+  imitation: ''
+  imitation_coef: 1.0
+  imitation_frac: 0.5
 pretrain:
   train_episodes: 1000
   val_episodes: 100
@@ -117,6 +135,7 @@ pretrain:
   weight_decay: 1.0e-05
   kl_coef: 0.00025
   driver: gt-orca
+  init: ''
 eval:
   episodes: 500
   seed_base: 1000
@@ -127,8 +146,8 @@ eval:
   - 0.4
   - 0.6
 train:
-  seed: 2
-  train_seed_base: 2002000
+  seed: 1
+  train_seed_base: 2000
   device: auto
   torch_threads: 1
   log_interval: 10
