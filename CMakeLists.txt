@@ -34,6 +34,7 @@ add_library(pas_core STATIC
   cpp/src/walls.cc
   cpp/src/layout.cc
   cpp/src/robot_orca.cc
+  cpp/src/tracker.cc
   cpp/src/crowd.cc
   cpp/src/crowd_walls.cc
   cpp/src/batch_env.cc
@@ -124,6 +125,7 @@ if(PAS_BUILD_TESTS AND NOT SKBUILD)
     cpp/tests/walls_test.cc
     cpp/tests/layout_mix_test.cc
     cpp/tests/robot_orca_test.cc
+    cpp/tests/tracker_test.cc
   )
   target_link_libraries(pas_core_tests PRIVATE pas_core GTest::gtest GTest::gtest_main)
   target_compile_options(pas_core_tests PRIVATE ${PAS_CORE_FLAGS})

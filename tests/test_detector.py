@@ -55,6 +55,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     del d["pretrain"]["init"]
     del d["model"]["state_frame"]
     del d["model"]["prior"]
+    del d["env"]["tracker"]
     for key in ("imitation", "imitation_coef", "imitation_frac"):
         del d["ppo"][key]
     for key in ("layout", "corridor_width", "corridor_length", "corner_arm_width",
@@ -67,6 +68,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     assert config_hash(load_config([], ["ppo.rl_trains_encoder=false"])) != before
     assert config_hash(load_config([], ["model.rl_features=true"])) != before
     assert config_hash(load_config([], ["model.action_dist=squashed"])) != before
+    assert config_hash(load_config([], ["env.tracker.alpha=0.5"])) != before
     assert config_hash(load_config([], ["env.scenario.robot_visible=0.5"])) != before
     assert config_hash(load_config([], ["env.scenario.num_humans=[2,15]"])) != before
     assert config_hash(load_config([], ["pretrain.init=x.pt"])) != before
@@ -113,3 +115,38 @@ def test_evaluate_obs_orca_with_a_detector_override(tmp_path):
                 "--out", str(tmp_path / "bad.json"))
     assert r.returncode != 0 and "env.detector.miss_prob" in r.stderr
     assert not (tmp_path / "bad.json").exists()
+
+
+@pytest.mark.parametrize("override, key", [
+    ("env.tracker.alpha=0", "env.tracker.alpha"),
+    ("env.tracker.alpha=1.2", "env.tracker.alpha"),
+    ("env.tracker.max_gap=0", "env.tracker.max_gap"),
+    ("env.tracker.max_gap=21", "env.tracker.max_gap"),
+    ("env.tracker.gain=0.5", "env.tracker.gain"),
+])
+def test_out_of_range_or_unknown_tracker_values_fail_naming_the_key(override, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        load_config([], [override])
+
+
+def _obs_orca_actions(overrides: list[str], steps: int) -> np.ndarray:
+    """obs-orca's actions over `steps` steps of 4 envs that obs-orca drives."""
+    env = CrowdVectorEnv(4, load_config([], overrides).env, seed_base=1000)
+    env.reset()
+    out = []
+    for _ in range(steps):
+        a = env.orca_actions(False)
+        out.append(a)
+        env.step(a)
+    env.close()
+    return np.stack(out)
+
+
+def test_the_filtered_tracker_changes_obs_orca_only_where_it_filters():
+    noisy = ["env.detector.position_noise=0.05"]
+    raw = _obs_orca_actions(noisy, 30)
+    filtered = _obs_orca_actions(noisy + ["env.tracker.alpha=0.5", "env.tracker.max_gap=4"], 30)
+    assert not np.array_equal(raw, filtered)
+    # The defaults given explicitly are the tracker of before, bit for bit.
+    same = _obs_orca_actions(noisy + ["env.tracker.alpha=1", "env.tracker.max_gap=1"], 30)
+    np.testing.assert_array_equal(raw, same)

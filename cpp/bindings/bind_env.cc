@@ -153,6 +153,7 @@ EnvParams env_from(const py::dict& d) {
   p.laser = laser_from(r.sub("laser"));
   p.grid = grid_from(r.sub("grid"));
   p.detector = section_from<DetectorParams>(r.sub("detector"), "detector.");
+  p.tracker = section_from<TrackerParams>(r.sub("tracker"), "tracker.");
   read_fields(r, p);
   r.finish();
   p.validate();
@@ -188,17 +189,19 @@ void add_spec(py::dict& out) {
 }
 
 py::dict env_param_spec() {
-  py::dict out, scenario, laser, grid, detector;
+  py::dict out, scenario, laser, grid, detector, tracker;
   add_spec<ScenarioParams>(scenario);
   // Outside the table: polygons, none by default.
   scenario["obstacles"] = py::make_tuple(py::tuple(), py::none(), py::none(), false, py::none());
   add_spec<LaserParams>(laser);
   add_spec<GridParams>(grid);
   add_spec<DetectorParams>(detector);
+  add_spec<TrackerParams>(tracker);
   out["scenario"] = scenario;
   out["laser"] = laser;
   out["grid"] = grid;
   out["detector"] = detector;
+  out["tracker"] = tracker;
   add_spec<EnvParams>(out);
   return out;
 }

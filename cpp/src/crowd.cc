@@ -48,6 +48,7 @@ void EnvParams::validate() const {
   laser.validate();
   grid.validate();
   detector.validate();
+  tracker.validate();
   validate_fields(*this, "");
   // The analytic builder paints the humans it finds itself; faults need the detections apart.
   if (grid_source == GridSource::kAnalytic && !detector.faultless())
@@ -95,7 +96,7 @@ void CrowdEnv::resize_crowd(int n) {
   visible_.resize(n);
   detected_.resize(n);
   last_seen_.resize(n);
-  last_seen_pos_.resize(n);
+  tracks_.resize(n);
   prev_human_.resize(n);
   observed_vel_.resize(n);
   human_zone_.assign(n, -1);
@@ -320,6 +321,7 @@ void CrowdEnv::begin_episode(std::uint64_t seed) {
   stats_.seed = seed;
   prev_goal_dist_ = (robot_pos_ - goal_).norm();
   std::fill(last_seen_.begin(), last_seen_.end(), -1);
+  std::fill(tracks_.begin(), tracks_.end(), PersonTrack{});
   std::fill(observed_vel_.begin(), observed_vel_.end(), Vec2::Zero());
   detector_.reset(seed);
   observe();
@@ -506,17 +508,15 @@ void CrowdEnv::observe() {
   grids_.ground_truth(robot_pos_, robot_theta_, humans_.data(), nh, &gt_ring_[gt_head_ * cells]);
   if (walls) observe_walls(obs, &gt_ring_[gt_head_ * cells]);
 
-  // A simple tracker for the model-based robot: velocity from consecutive detections of the
-  // same human (identities are known; with position noise sd the velocity noise is
+  // The model-based robot's tracker (tracker.h): one track per human, as identities are known
+  // (with the default finite differences and position noise sd, the velocity noise is
   // sd * sqrt(2) / time_step per axis).
   for (const Detection& d : detector_.current()) {
     if (d.id < 0) continue;
     const int h = d.id;
-    observed_vel_[h] = (last_seen_[h] == t - 1 && t > 0)
-                           ? Vec2((d.disk.center - last_seen_pos_[h]) / params_.scenario.time_step)
-                           : Vec2::Zero();
+    observed_vel_[h] = track_update(tracks_[h], d.disk.center, t, params_.scenario.time_step,
+                                    params_.tracker);
     last_seen_[h] = t;
-    last_seen_pos_[h] = d.disk.center;
   }
 }
 

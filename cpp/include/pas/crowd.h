@@ -16,6 +16,7 @@
 
 #include "pas/common.h"
 #include "pas/detector.h"
+#include "pas/tracker.h"
 #include "pas/geometry.h"
 #include "pas/grid.h"
 #include "pas/laser.h"
@@ -213,6 +214,7 @@ struct EnvParams {
   LaserParams laser;
   GridParams grid;
   DetectorParams detector;  // faults of the person detector; all zero: a perfect detector
+  TrackerParams tracker;    // the model-based robot's person tracker (tracker.h)
   GridSource grid_source = GridSource::kScan;
   int obs_frames = 4;  // T_O: stacked observation grids, oldest first
   int gt_frames = 1;   // stacked ground-truth grids (4 for the Seq-GT methods)
@@ -319,8 +321,8 @@ class CrowdEnv {
   // The detections painted into the current O_t (see detector.h), phantoms included.
   const std::vector<Detection>& detections() const { return detector_.current(); }
   const std::vector<int>& last_seen_step() const { return last_seen_; }  // -1: never
-  // Per human: the tracker's velocity of its newest detection [m/s] (what obs-orca sees; zero
-  // when it was not detected the step before; meaningful where last_seen_step() is this step).
+  // Per human: the tracker's velocity of its newest detection [m/s] (what obs-orca sees;
+  // tracker.h; meaningful where last_seen_step() is this step).
   const std::vector<Vec2>& observed_velocities() const { return observed_vel_; }
   const std::vector<float>& scan() const { return ranges_; }
   // Static obstacles of this episode (world frame), the route's waypoints, and per polygon
@@ -390,7 +392,7 @@ class CrowdEnv {
   std::vector<std::uint8_t> visible_;  // humans the laser sees this step
   std::vector<std::uint8_t> detected_;
   std::vector<int> last_seen_;
-  std::vector<Vec2> last_seen_pos_;
+  std::vector<PersonTrack> tracks_;  // the robot's tracker, one per human (tracker.h)
   std::vector<Vec2> observed_vel_;
   std::vector<Vec2> prev_human_;  // positions before the step (swept test)
   std::vector<Circle> detection_disks_;

@@ -163,11 +163,26 @@ class DetectorConfig:
 
 
 @dataclass
+class TrackerConfig:
+    """The model-based robot's person tracker: the velocities of the detected people that
+    obs-orca and the prior of ``model.prior`` avoid (cpp/include/pas/tracker.h). The defaults are
+    the paper's obs-orca: each velocity the displacement since the step before, zero after a gap.
+    """
+
+    alpha: float = _f(1.0, "position gain of the alpha-beta filter on each person's detections "
+                      "(beta = alpha^2 / (2 - alpha)); 1 = finite differences (paper)", lo=0,
+                      hi=1, lo_open=True)
+    max_gap: int = _f(1, "longest gap [steps] between two detections of a person that keeps its "
+                      "track (and velocity); 1 = none (paper)", lo=1, hi=20)
+
+
+@dataclass
 class EnvConfig:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     laser: LaserConfig = field(default_factory=LaserConfig)
     grid: GridConfig = field(default_factory=GridConfig)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
     grid_source: str = _f("scan", "how O_t is built: laser ray casting or exact analytic shadows",
                           choices=("scan", "analytic"))
     obs_frames: int = _f(4, "T_O: stacked observation grids, oldest first", lo=1, hi=64)
