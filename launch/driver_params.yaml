@@ -66,7 +66,7 @@ detector_max_width: 0.9                 # wider clusters are walls or groups [m]
 # the velocity of the tracker below, heading for the goal, without walls (the driver knows no
 # polygons). pas.infer gives it to a policy that corrects obs-orca (model.prior) as its prior.
 # With `model` set to such a policy, the values of the obs-orca it was trained with come from the
-# model's metadata (its config's robot_orca and env.scenario) and one set here must agree, as
+# model's metadata (its config's robot_orca, env.scenario and env.tracker) and one set here must agree, as
 # the geometry above; otherwise these (DriverParams' defaults, the Turtlebot's) are used.
 # robot_orca_neighbor_dist: 10.0        # robot_orca.neighbor_dist: people considered within [m]
 # robot_orca_max_neighbors: 10          # robot_orca.max_neighbors: the nearest this many
@@ -77,10 +77,15 @@ detector_max_width: 0.9                 # wider clusters are walls or groups [m]
 # robot_radius: 0.3                     # env.scenario.robot_radius [m]
 # orca_radius_pad: 0.01                 # env.scenario.orca_radius_pad: added to every radius [m]
 # robot_max_speed: 0.5                  # env.scenario.robot_max_speed: ORCA's speed limit [m/s]
-tracker_gate: 0.75                      # a detection is the same person as one of the observation
-                                        # before within this distance, nearest pairs first [m]:
-                                        # twice a 1.5 m/s walker's 0.25 s step; velocity =
-                                        # displacement / time_step, zero for a first sighting
+# tracker_alpha: 1.0                    # env.tracker.alpha: the alpha-beta filter's gain on each
+                                        # person's detections; 1 = velocity = displacement /
+                                        # time_step (cpp/include/pas/tracker.h)
+# tracker_max_gap: 1                    # env.tracker.max_gap: observations a track survives
+                                        # unseen; 1 = none
+tracker_gate: 0.75                      # a detection is the same person as a track within this
+                                        # distance per observation of the track's gap, nearest
+                                        # pairs first [m]: twice a 1.5 m/s walker's 0.25 s step;
+                                        # a first sighting stands still (velocity zero)
 
 # ---- safety gate ---------------------------------------------------------------------------------
 # Limits are about twice the policy's own (0.4 m/s^2 from dv 0.1 per 0.25 s) so that the gate

@@ -119,7 +119,8 @@ DriverParams DriverParams::read(const Source& src) {
   src.get("grid_heading_aligned", p.grid.heading_aligned);
   src.get("grid_num_beams", p.laser.num_beams);
   src.get("grid_range_max", p.laser.range_max);
-  std::vector<std::string> prior_keys = {"robot_radius", "orca_radius_pad", "robot_max_speed"};
+  std::vector<std::string> prior_keys = {"robot_radius", "orca_radius_pad", "robot_max_speed",
+                                         "tracker_alpha", "tracker_max_gap"};
   pas::RobotOrcaParams::for_each_field(p.obs_orca.orca, [&](const char* key, auto& value,
                                                             const pas::ParamRule&) {
     prior_keys.push_back(std::string("robot_orca_") + key);
@@ -128,6 +129,8 @@ DriverParams DriverParams::read(const Source& src) {
   src.get("robot_radius", p.obs_orca.body.radius);
   src.get("orca_radius_pad", p.obs_orca.body.radius_pad);
   src.get("robot_max_speed", p.obs_orca.body.max_speed);
+  src.get("tracker_alpha", p.obs_orca.tracker.alpha);
+  src.get("tracker_max_gap", p.obs_orca.tracker.max_gap);
   src.get("model", p.model);
   if (!p.model.empty()) {
     // The policy input comes from the model; a parameter that is set must agree with it.
@@ -267,6 +270,8 @@ void DriverParams::take_model_geometry(const ModelGeometry& g,
     row("robot_radius", obs_orca.body.radius, g.robot_radius);
     row("orca_radius_pad", obs_orca.body.radius_pad, g.orca_radius_pad);
     row("robot_max_speed", obs_orca.body.max_speed, g.robot_max_speed);
+    row("tracker_alpha", obs_orca.tracker.alpha, g.tracker.alpha);
+    row("tracker_max_gap", obs_orca.tracker.max_gap, g.tracker.max_gap);
     const auto mine = orca_fields(obs_orca.orca), model_orca = orca_fields(g.robot_orca);
     for (std::size_t k = 0; k < mine.size(); ++k)
       row(mine[k].first, mine[k].second, model_orca[k].second);
@@ -301,6 +306,7 @@ void DriverParams::take_model_geometry(const ModelGeometry& g,
     obs_orca.body.radius = g.robot_radius;
     obs_orca.body.radius_pad = g.orca_radius_pad;
     obs_orca.body.max_speed = g.robot_max_speed;
+    obs_orca.tracker = g.tracker;
   }
 }
 

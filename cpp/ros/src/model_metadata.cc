@@ -199,6 +199,17 @@ void read_prior(const Json& doc, ModelGeometry& g) {
   g.robot_radius = number(sc, "robot_radius", "config.env.scenario.");
   g.orca_radius_pad = number(sc, "orca_radius_pad", "config.env.scenario.");
   g.robot_max_speed = number(sc, "robot_max_speed", "config.env.scenario.");
+  const Json& env = field(config, "env", "config.");
+  if (env.fields.count("tracker")) {
+    const Json& tr = field(env, "tracker", "config.env.");
+    g.tracker.alpha = number(tr, "alpha", "config.env.tracker.");
+    g.tracker.max_gap = static_cast<int>(integer(tr, "max_gap", "config.env.tracker."));
+    try {
+      g.tracker.validate();
+    } catch (const std::invalid_argument& e) {
+      fail(std::string("metadata.json: config.env.") + e.what());
+    }
+  }
 }
 
 }  // namespace

@@ -12,11 +12,11 @@ void ObsOrcaParams::validate() const {
   body.validate();
   if (!(std::isfinite(person_radius) && person_radius > 0))
     throw std::invalid_argument("parameter person_radius > 0");
-  TrackerParams{tracker_gate, body.time_step}.validate();
+  TrackerParams{tracker_gate, body.time_step, tracker}.validate();
 }
 
 ObsOrca::ObsOrca(const ObsOrcaParams& p)
-    : p_(p), tracker_(TrackerParams{p.tracker_gate, p.body.time_step}) {
+    : p_(p), tracker_(TrackerParams{p.tracker_gate, p.body.time_step, p.tracker}) {
   p_.validate();
 }
 

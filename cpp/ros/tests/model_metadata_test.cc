@@ -143,4 +143,17 @@ TEST(ModelMetadata, APriorPolicyBringsItsObsOrcaValues) {
   refused(meta, "\"pref_speed\": 1.25", "\"pref\": 1.25", "no config.robot_orca.pref_speed");
   refused(meta, "\"max_neighbors\": 7", "\"max_neighbors\": 7.5", "is not an integer");
   refused(meta, "\"orca_radius_pad\": 0.02,", "", "no config.env.scenario.orca_radius_pad");
+  // Without config.env.tracker (exported before it existed): the paper's tracker.
+  EXPECT_EQ(g.tracker.alpha, 1.0);
+  EXPECT_EQ(g.tracker.max_gap, 1);
+  const std::string scenario = R"("env": {"scenario")";
+  std::string tracked = meta;
+  tracked.replace(tracked.find(scenario), scenario.size(),
+                  R"("env": {"tracker": {"alpha": 0.5, "max_gap": 4}, "scenario")");
+  const pas_ros::ModelGeometry t = pas_ros::parse_model_geometry(tracked);
+  EXPECT_EQ(t.tracker.alpha, 0.5);
+  EXPECT_EQ(t.tracker.max_gap, 4);
+  refused(tracked, "\"alpha\": 0.5", "\"alpha\": 0", "config.env.tracker.alpha");
+  refused(tracked, "\"max_gap\": 4", "\"max_gap\": 2.5", "is not an integer");
+  refused(tracked, "\"max_gap\": 4", "\"gap\": 4", "no config.env.tracker.max_gap");
 }

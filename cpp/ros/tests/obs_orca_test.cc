@@ -2,10 +2,11 @@
 // planner) against the core env's own obs-orca (CrowdEnv::orca_action(false, ...)) on simulated
 // streams (an align test): the paper's holonomic robot among humans of one radius (0.35 m, the
 // driver's person_radius) and the Turtlebot's unicycle (humans 0.3 m, configs/turtlebot.yaml),
-// each driven by obs-orca through 40 test episodes. The detections the driver would get are the
-// env's (a perfect detector), centres only and in the env's order, one observation per step.
-// Wherever the tracker's association is the simulator's identities the velocities and the actions
-// must be equal bit for bit; the steps where it is not are counted and printed, and must be rare.
+// each driven by obs-orca through 40 test episodes, with the paper's tracker and with the
+// filtered one (env.tracker). The detections the driver would get are the env's (its detector's),
+// centres only and in the env's order, one observation per step. Wherever the tracker's
+// association is the simulator's identities the velocities and the actions must be equal bit for
+// bit; the steps where it is not are counted and printed, and must be rare.
 #include "pas_ros/obs_orca.h"
 
 #include <gtest/gtest.h>
@@ -25,10 +26,14 @@ struct StreamCounts {
 };
 
 // Plays `episodes` test episodes under the env's obs-orca; ObsOrca beside it on every step.
+// The env's tracker (env_params.tracker) is the robot side's too.
 StreamCounts play(const pas::EnvParams& env_params, const pas::RobotOrcaParams& orca,
                   double person_radius, int episodes, double gate = 0.75) {
   pas_ros::ObsOrcaParams p;
   p.tracker_gate = gate;
+  p.tracker = env_params.tracker;
+  const int max_gap = env_params.tracker.max_gap;
+  const bool memory = max_gap > 1 || env_params.tracker.alpha != 1.0;
   p.orca = orca;
   p.body = pas::RobotOrcaBody::of(env_params.scenario);
   p.person_radius = person_radius;
@@ -39,29 +44,47 @@ StreamCounts play(const pas::EnvParams& env_params, const pas::RobotOrcaParams& 
   for (int e = 0; e < episodes; ++e) {
     env.reset(1000 + e);
     robot_side.reset();
-    std::vector<int> prev_ids;
+    // The robot's track list (PersonTracker::tracks()) as the simulator's identities would make
+    // it: per entry the human (-1: a phantom) and the step of its newest detection.
+    std::vector<int> prev_ids, prev_steps;
+    bool diverged = false;
     for (int t = 0; t < env_params.scenario.max_steps; ++t) {
       std::vector<pas::Vec2> centres;
-      std::vector<int> ids, expected;
+      std::vector<int> ids, expected, steps;
+      std::vector<char> continued(prev_ids.size(), 0);
       for (const pas::Detection& d : env.detections()) {
         centres.push_back(d.disk.center);
         ids.push_back(d.id);
-        // The simulator's tracker: a human seen the step before has a velocity, a phantom never.
+        steps.push_back(t);
+        // The simulator's tracker: a human with a track within max_gap continues it, a phantom
+        // never.
         const auto at = std::find(prev_ids.begin(), prev_ids.end(), d.id);
-        expected.push_back(d.id < 0 || at == prev_ids.end() ? -1
-                                                            : static_cast<int>(at - prev_ids.begin()));
-        n.matched += expected.back() >= 0;
+        const int i = static_cast<int>(at - prev_ids.begin());
+        const bool cont = d.id >= 0 && at != prev_ids.end() && t - prev_steps[i] <= max_gap;
+        expected.push_back(cont ? i : -1);
+        if (cont) continued[i] = 1;
+        n.matched += cont;
       }
+      const std::size_t detected = ids.size();
+      for (std::size_t i = 0; i < prev_ids.size(); ++i)  // tracks kept for a later detection
+        if (!continued[i] && t + 1 - prev_steps[i] <= max_gap &&
+            std::find(ids.begin(), ids.begin() + detected, prev_ids[i]) == ids.begin() + detected) {
+          ids.push_back(prev_ids[i]);
+          steps.push_back(prev_steps[i]);
+        }
       const pas::RobotOrcaState state{env.robot_position(), env.robot_velocity(),
                                       env.robot_heading(), env.robot_speed_command()};
       const pas::Vec2 mine = robot_side.action(state, env.goal(), centres, t * dt);
       const pas::Vec2 core = env.orca_action(false, orca);
       ++n.steps;
       n.with_people += !centres.empty();
-      if (robot_side.tracker().matches() == expected) {
+      // A filtered track remembers its history: after one step of another association its
+      // state is no longer the simulator's, so the rest of the episode is not compared.
+      diverged = diverged || (memory && robot_side.tracker().matches() != expected);
+      if (!diverged && robot_side.tracker().matches() == expected) {
         EXPECT_EQ(mine, core) << "seed " << 1000 + e << " step " << t;
         // The velocities themselves are the simulator's tracker's (a phantom's: zero).
-        for (std::size_t j = 0; j < ids.size(); ++j)
+        for (std::size_t j = 0; j < detected; ++j)
           EXPECT_EQ(robot_side.tracker().velocities()[j],
                     ids[j] >= 0 ? env.observed_velocities()[ids[j]] : pas::Vec2(0, 0))
               << "seed " << 1000 + e << " step " << t << " detection " << j;
@@ -70,11 +93,25 @@ StreamCounts play(const pas::EnvParams& env_params, const pas::RobotOrcaParams& 
         n.worst_misassociated = std::max(n.worst_misassociated, (mine - core).norm());
       }
       prev_ids = ids;
+      prev_steps = steps;
       const pas::StepResult r = env.step(core.x(), core.y());
       if (r.terminated || r.truncated) break;
     }
   }
   return n;
+}
+
+// configs/turtlebot.yaml's env.
+pas::EnvParams turtlebot_env() {
+  pas::EnvParams p;
+  pas::ScenarioParams& s = p.scenario;
+  s.kinematics = pas::Kinematics::kUnicycle;
+  s.robot_max_speed = 0.5;
+  s.num_humans = 4;
+  s.human_radius_min = s.human_radius_max = 0.3;
+  s.human_speed_min = s.human_speed_max = 0.5;
+  s.orca_safety_space = 0.25;
+  return p;
 }
 
 void report(const char* name, const StreamCounts& n) {
@@ -97,14 +134,7 @@ TEST(ObsOrcaAlignTest, HolonomicPaperRobotEqualsTheCoreWhereAssociated) {
 }
 
 TEST(ObsOrcaAlignTest, TurtlebotUnicycleEqualsTheCoreWhereAssociated) {
-  pas::EnvParams p;  // configs/turtlebot.yaml's env
-  pas::ScenarioParams& s = p.scenario;
-  s.kinematics = pas::Kinematics::kUnicycle;
-  s.robot_max_speed = 0.5;
-  s.num_humans = 4;
-  s.human_radius_min = s.human_radius_max = 0.3;
-  s.human_speed_min = s.human_speed_max = 0.5;
-  s.orca_safety_space = 0.25;
+  const pas::EnvParams p = turtlebot_env();
   const StreamCounts n = play(p, pas_ros::ObsOrcaParams::turtlebot_orca(), 0.3, 40);
   report("unicycle", n);
   EXPECT_GT(n.with_people, n.steps / 2);
@@ -144,6 +174,42 @@ TEST(ObsOrcaAlignTest, FaultyDetectorCountsTheMisassociations) {
   EXPECT_LT(n.misassociated, n.steps / 10);
 }
 
+TEST(ObsOrcaAlignTest, TurtlebotWithTheFilteredTrackerUnderFaultsEqualsTheCoreWhereAssociated) {
+  // The shipped Turtlebot policy's tracker (env.tracker: alpha 0.5, tracks kept over gaps of up
+  // to 4 steps) under the second fault level of docs/results/faults/ (10 % missed, 0.05 m of
+  // noise): the tracks bridge the misses, and the filtered velocities must be the core's.
+  pas::EnvParams p = turtlebot_env();
+  p.detector.miss_prob = 0.1;
+  p.detector.position_noise = 0.05;
+  p.tracker.alpha = 0.5;
+  p.tracker.max_gap = 4;
+  const StreamCounts n = play(p, pas_ros::ObsOrcaParams::turtlebot_orca(), 0.3, 40);
+  report("unicycle, filtered tracker, 10 % missed, 0.05 m noise", n);
+  EXPECT_GT(n.with_people, n.steps / 2);
+  EXPECT_LT(n.misassociated, n.steps / 50);
+  // The negative control: the robot side with the default tracker differs from the core's.
+  pas::EnvParams plain = p;
+  plain.tracker = pas::TrackerParams();
+  pas_ros::ObsOrcaParams q;
+  q.orca = pas_ros::ObsOrcaParams::turtlebot_orca();
+  q.body = pas::RobotOrcaBody::of(p.scenario);
+  q.person_radius = 0.3;
+  pas_ros::ObsOrca robot_side(q);
+  pas::CrowdEnv env(p);
+  env.reset(1000);
+  int differ = 0;
+  for (int t = 0; t < 60 && env.step_count() == t; ++t) {
+    std::vector<pas::Vec2> centres;
+    for (const pas::Detection& d : env.detections()) centres.push_back(d.disk.center);
+    const pas::RobotOrcaState st{env.robot_position(), env.robot_velocity(), env.robot_heading(),
+                                 env.robot_speed_command()};
+    const pas::Vec2 core = env.orca_action(false, q.orca);
+    differ += robot_side.action(st, env.goal(), centres, t * 0.25) != core;
+    env.step(core.x(), core.y());
+  }
+  EXPECT_GT(differ, 5);
+}
+
 TEST(ObsOrca, ParametersAreCheckedWithTheDriversNames) {
   pas_ros::ObsOrcaParams p;
   p.validate();
@@ -159,5 +225,18 @@ TEST(ObsOrca, ParametersAreCheckedWithTheDriversNames) {
   EXPECT_THROW(pas_ros::ObsOrca{p}, std::invalid_argument);
   p = pas_ros::ObsOrcaParams();
   p.tracker_gate = 0.0;
+  EXPECT_THROW(pas_ros::ObsOrca{p}, std::invalid_argument);
+  for (double alpha : {0.0, 1.5}) {
+    p = pas_ros::ObsOrcaParams();
+    p.tracker.alpha = alpha;
+    try {
+      pas_ros::ObsOrca bad(p);
+      FAIL() << "accepted tracker alpha " << alpha;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("tracker_alpha"), std::string::npos) << e.what();
+    }
+  }
+  p = pas_ros::ObsOrcaParams();
+  p.tracker.max_gap = 0;
   EXPECT_THROW(pas_ros::ObsOrca{p}, std::invalid_argument);
 }

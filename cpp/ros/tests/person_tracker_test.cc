@@ -101,3 +101,48 @@ TEST(PersonTracker, ParametersAreChecked) {
   EXPECT_THROW(PersonTracker(TrackerParams{0.5, 0.0}), std::invalid_argument);
   EXPECT_THROW(PersonTracker(TrackerParams{std::nan(""), kDt}), std::invalid_argument);
 }
+
+// The filtered tracker (env.tracker): a track continued over a missed observation, its velocity
+// the simulator's update of the same detections, and a track dropped after max_gap.
+TEST(PersonTracker, FilteredTracksBridgeMissedObservations) {
+  TrackerParams p{0.75, kDt};
+  p.filter.alpha = 0.5;
+  p.filter.max_gap = 3;
+  PersonTracker t(p);
+  pas::PersonTrack sim;  // the simulator's track of the same person
+  const Vec2 zs[] = {{0, 0}, {0.2, 0}, {0.45, 0.02}, {0.95, 0.01}, {1.2, -0.02}};
+  const int steps[] = {0, 1, 2, 4, 5};  // step 3 missed
+  for (int k = 0; k < 5; ++k) {
+    const Vec2 v = t.update({zs[k], Vec2(3.0, 3.0)}, steps[k] * kDt)[0];
+    EXPECT_EQ(v, pas::track_update(sim, zs[k], steps[k], kDt, p.filter)) << k;
+  }
+  EXPECT_EQ(t.matches()[0], 0);
+  // The person at (3, 3) leaves; the track stays for two more observations, then is gone.
+  t.update({Vec2(1.45, 0)}, 6 * kDt);
+  EXPECT_EQ(t.tracks().size(), 2u);
+  t.update({Vec2(1.7, 0)}, 8 * kDt);  // an observation skipped: step 8
+  EXPECT_EQ(t.tracks().size(), 1u);
+  EXPECT_EQ(t.matches(), (std::vector<int>{0}));
+  // Returning within the gate of its last position times the gap, after 3 steps: continued.
+  t.update({}, 9 * kDt);
+  t.update({}, 10 * kDt);
+  EXPECT_NE(t.update({Vec2(2.4, 0)}, 11 * kDt)[0], Vec2(0, 0));
+  // After 4 it is a new person.
+  for (int k = 12; k < 16; ++k) t.update({}, k * kDt);
+  EXPECT_EQ(t.update({Vec2(3.0, 0)}, 16 * kDt)[0], Vec2(0, 0));
+}
+
+TEST(PersonTracker, FilterParametersAreCheckedWithTheDriversNames) {
+  TrackerParams p{0.75, kDt};
+  p.filter.alpha = 0.0;
+  try {
+    PersonTracker bad(p);
+    FAIL() << "accepted alpha 0";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("parameter tracker_alpha"), std::string::npos)
+        << e.what();
+  }
+  p.filter = pas::TrackerParams();
+  p.filter.max_gap = 21;
+  EXPECT_THROW(PersonTracker{p}, std::invalid_argument);
+}

@@ -73,7 +73,8 @@ struct DriverParams {
   ClusterParams detector;
   // obs-orca's action, sent with every observation (the prior of a policy that corrects
   // obs-orca): robot_orca_<name> (config robot_orca.*), robot_radius, orca_radius_pad,
-  // robot_max_speed (config env.scenario.*), tracker_gate. A model that corrects obs-orca
+  // robot_max_speed (config env.scenario.*), tracker_alpha and tracker_max_gap (config
+  // env.tracker.*), tracker_gate. A model that corrects obs-orca
   // brings its values. Its time step, kinematics and person radius are the driver's own
   // (obs_orca_params()), whatever these hold.
   ObsOrcaParams obs_orca;

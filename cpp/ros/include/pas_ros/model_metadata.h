@@ -9,6 +9,7 @@
 #include <string>
 
 #include "pas/crowd.h"
+#include "pas/tracker.h"
 
 namespace pas_ros {
 
@@ -24,9 +25,11 @@ struct ModelGeometry {
   double laser_fov = 0, range_min = 0, range_max = 0;
   // A policy that corrects obs-orca (metadata "prior": "obs-orca"; empty: none) and the values its
   // obs-orca had in training: the resolved config's robot_orca and env.scenario's robot_radius,
-  // orca_radius_pad and robot_max_speed (metadata "config"), which the driver then takes.
+  // orca_radius_pad and robot_max_speed, and env.tracker (metadata "config"; a model exported
+  // before env.tracker existed: the defaults), which the driver then takes.
   std::string prior;
   pas::RobotOrcaParams robot_orca;
+  pas::TrackerParams tracker;
   double robot_radius = 0, orca_radius_pad = 0, robot_max_speed = 0;
 };
 

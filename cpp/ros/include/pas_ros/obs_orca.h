@@ -28,6 +28,9 @@ struct ObsOrcaParams {
   pas::RobotOrcaBody body{0.25, 0.3, 0.01, 0.5, pas::Kinematics::kUnicycle};
   double person_radius = 0.3;  // the body radius of every detection [m] (the driver's)
   double tracker_gate = 0.75;  // TrackerParams::gate [m]
+  // TrackerParams::filter: the model's env.tracker (driver parameters tracker_alpha,
+  // tracker_max_gap); the defaults are the paper's finite differences.
+  pas::TrackerParams tracker;
   void validate() const;       // throws std::invalid_argument naming the driver parameter
 
   static pas::RobotOrcaParams turtlebot_orca() {
