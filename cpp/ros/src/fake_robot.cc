@@ -169,12 +169,13 @@ void layout_mix_of(XmlRpc::XmlRpcValue& sc) {
 
 // The env section of a configuration file (e.g. configs/corridor.yaml, loaded with rosparam into
 // ~; launch/sim.launch's config argument): its scenario, laser and detector. The grid side (grid,
-// grid_source, obs_frames, ...) is the driver's, which takes it from the model.
+// grid_source, obs_frames, ...) and the person tracker (tracker) are the driver's, which takes
+// them from the model.
 void read_env(XmlRpc::XmlRpcValue& env, const std::string& kinematics, pas::EnvParams& e) {
   if (env.getType() != XmlRpc::XmlRpcValue::TypeStruct)
     throw std::invalid_argument("env must be a mapping (a configuration file's env section)");
   const std::set<std::string> grid_side = {"grid", "grid_source", "obs_frames", "gt_frames",
-                                           "grid_dtype", "num_threads"};
+                                           "grid_dtype", "num_threads", "tracker"};
   for (auto it = env.begin(); it != env.end(); ++it)
     if (it->first != "scenario" && it->first != "laser" && it->first != "detector" &&
         !grid_side.count(it->first))
