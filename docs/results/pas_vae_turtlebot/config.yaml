@@ -58,6 +58,9 @@ env:
     false_positives: 0.0
     position_noise: 0.0
     latency_steps: 0
+  tracker:
+    alpha: 0.5
+    max_gap: 4
   grid_source: scan
   obs_frames: 4
   gt_frames: 1
@@ -146,7 +149,7 @@ eval:
   - 0.4
   - 0.6
 train:
-  seed: 1
+  seed: 2
   train_seed_base: 2000
   device: auto
   torch_threads: 1
