@@ -4,7 +4,6 @@ namespace pas {
 
 void TrackerParams::validate() const {
   validate_fields(*this, "tracker.");
-  require(alpha > 0.0, "tracker.alpha", "in (0, 1]", alpha);
 }
 
 Vec2 track_update(PersonTrack& track, const Vec2& z, int step, double time_step,

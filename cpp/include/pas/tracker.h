@@ -34,7 +34,7 @@ struct TrackerParams {
   // The parameter table (see ScenarioParams::for_each_field).
   template <typename Self, typename F>
   static void for_each_field(Self& self, F&& f) {
-    f("alpha", self.alpha, ParamRule::in(0.0, 1.0));
+    f("alpha", self.alpha, ParamRule::above_up_to(0.0, 1.0));
     f("max_gap", self.max_gap, ParamRule::in(1, 20));
   }
 };
