@@ -58,6 +58,9 @@ env:
     false_positives: 0.0
     position_noise: 0.0
     latency_steps: 0
+  tracker:
+    alpha: 1.0
+    max_gap: 1
   grid_source: scan
   obs_frames: 4
   gt_frames: 1
@@ -90,6 +93,7 @@ model:
   action_dist: gaussian
   state_frame: world
   rl_features: false
+  prior: ''
 ppo:
   num_envs: 32
   num_steps: 32
