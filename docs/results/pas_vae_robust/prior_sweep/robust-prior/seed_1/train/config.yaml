@@ -68,6 +68,9 @@ env:
     latency_steps:
     - 0
     - 1
+  tracker:
+    alpha: 1.0
+    max_gap: 1
   grid_source: scan
   obs_frames: 4
   gt_frames: 1
