@@ -51,24 +51,27 @@ with person_radius 0.35 m where the core knows each one's 0.3 to 0.4 m, so a pat
 here all four end as the core's, at the same step: success in 44, 82 and 41 steps, the
 collision of seed 1001 at step 18).
 
-Walls: ``sim.launch config:=configs/corridor.yaml`` makes the fake robot play the corridor
-(docs/walls.md, "On the robot"), whose wall returns the driver paints into the grid as the core
-does. No policy trained with walls exists yet: WALL_POLICY, the shipped policy (trained in the
-open), drives the corridor's test episodes, and the chain's outcome, its length and whether the
-collision was with a wall are compared with the core's evaluation of that policy on the same
-seeds, docs/results/walls/<policy>_corridor_episodes.csv, written by
+Walls: ``sim.launch config:=configs/corridor.yaml`` (or ``corner.yaml``) makes the fake robot
+play that wall scenario (docs/walls.md, "On the robot"), whose wall returns the driver paints
+into the grid as the core does. WALL_POLICY drives each scenario's test episodes, and the
+chain's outcome, its length and whether the collision was with a wall are compared with the
+core's evaluation of that policy on the same seeds, docs/results/walls/<policy>_<scenario>_
+episodes.csv, written by
 
     python -m pas.evaluate --checkpoint docs/results/pas_vae --config configs/corridor.yaml \
         --episodes 20 --num-envs 20 --threads 1 --no-is --out docs/results/walls/pas_vae_corridor.json \
         --episodes-csv docs/results/walls/pas_vae_corridor_episodes.csv
 
-(docs/results/walls/README.md). The seeds played are the CSV's first success and its shortest
-wall collision, so that a wall policy is one constant: WALL_POLICY, with its CSV made the same
-way. The shortest, because the two paths part from the first step on: the driver paints every
-person with person_radius (0.35 m), the core each with its own (0.3 to 0.4 m), and the learned
-policy answers the few cells of difference (seed 1000: 3 cells of one person's rim in the first
-grid; the core's robot touches a wall at step 15, the chain's passes 0.12 m from it and meets a
-person at step 21). Seed 1017 succeeds in 40 steps and seed 1018 hits a wall at step 3 in both.
+and the same with corner (docs/results/walls/README.md). The seeds played are the CSV's first
+success and its shortest wall collision, so that a new wall policy is one constant: WALL_POLICY,
+with its CSVs made the same way. The shortest, because the two paths part from the first step
+on: the driver paints every person with person_radius (0.35 m), the core each with its own (0.3
+to 0.4 m), and the learned policy answers the few cells of difference (seed 1000 of the
+corridor: 3 cells of one person's rim in the first grid; the core's robot touches a wall at step
+15, the chain's passes 0.12 m from it and meets a person at step 21). With the shipped policy
+(trained in the open), seed 1017 of the corridor succeeds in 40 steps and seed 1018 hits a wall
+at step 3 in both; in the corner it succeeds in none of 20 episodes, and seed 1008 hits a wall
+at step 3 in both.
 """
 
 from __future__ import annotations
@@ -103,8 +106,12 @@ STEP_TOL = 3  # [steps] a chain episode's length against the core's (the module 
 PRIOR_EPISODES = 4  # seeds 1000..1003: the core's obs-orca reaches the goal in 3 of them
 MAX_STEPS, ROBOT_RADIUS = 200, 0.3  # the paper scenario (SPEC section 2)
 WALL_POLICY = SHIPPED  # the policy that drives the wall episodes (a run folder)
-WALL_CONFIG = ROOT / "configs" / "corridor.yaml"
-WALL_EPISODES = ROOT / "docs" / "results" / "walls" / f"{WALL_POLICY.name}_corridor_episodes.csv"
+WALL_SCENARIOS = {"corridor": 4, "corner": 4}  # scenario (configs/<name>.yaml) -> its walls
+
+
+def wall_episodes(scenario: str) -> Path:
+    """The core's evaluation of WALL_POLICY in a wall scenario (the module docstring)."""
+    return ROOT / "docs" / "results" / "walls" / f"{WALL_POLICY.name}_{scenario}_episodes.csv"
 # The shipped Turtlebot policy (a run folder with its episodes.csv); PAS_TURTLEBOT_POLICY=DIR
 # plays another one, e.g. a candidate before it replaces it.
 TURTLEBOT = Path(os.environ.get("PAS_TURTLEBOT_POLICY",
@@ -203,23 +210,25 @@ def test_chain_plays_the_core_episodes(tmp_path):
     assert all(abs(chain[s][1] - core[s][1]) <= STEP_TOL for s in both), "\n".join(rows)
 
 
-def test_chain_plays_a_corridor_episode(tmp_path):
-    """The corridor through the chain: the fake robot's walls stop its laser, the driver paints
+@pytest.mark.parametrize("scenario", sorted(WALL_SCENARIOS))
+def test_chain_plays_a_wall_episode(tmp_path, scenario):
+    """A wall scenario through the chain: the fake robot's walls stop its laser, the driver paints
     their returns, and the episode ends as the core's evaluation of WALL_POLICY ended it."""
-    core = core_episodes(WALL_EPISODES)
+    episodes = wall_episodes(scenario)
+    core = core_episodes(episodes)
     # The first success and the shortest wall collision (the least time for the two paths to
     # part before the wall).
     seeds = [min((core[s][1] if kind == "wall collision" else 0, s) for s in core
                  if core[s][0] == kind)[1]
              for kind in ("success", "wall collision") if any(v[0] == kind for v in core.values())]
-    assert seeds, f"{WALL_EPISODES}: no success and no wall collision to play"
+    assert seeds, f"{episodes}: no success and no wall collision to play"
     model = export(WALL_POLICY, tmp_path / "wall_policy.ts")
-    chain = play_seeds(seeds, model, tmp_path, WALL_CONFIG)
+    chain = play_seeds(seeds, model, tmp_path, ROOT / "configs" / f"{scenario}.yaml")
     rows = [f"seed {s}: chain {chain[s][0]} in {chain[s][1]} steps, core {core[s][0]} in "
             f"{core[s][1]} steps" for s in chain]
     print("\n".join(rows))
     log = (tmp_path / f"launch{seeds[0]}.log").read_text()
-    assert "layout corridor with 4 walls" in log, log[-3000:]
+    assert f"layout {scenario} with {WALL_SCENARIOS[scenario]} walls" in log, log[-3000:]
     # The same episode, ended the same way at about the same step (the gate's limits differ
     # slightly from the core's, test_chain_plays_the_core_episodes).
     assert all(chain[s][0] == core[s][0] for s in chain), "\n".join(rows)
