@@ -51,6 +51,14 @@ with person_radius 0.35 m where the core knows each one's 0.3 to 0.4 m, so a pat
 here all four end as the core's, at the same step: success in 44, 82 and 41 steps, the
 collision of seed 1001 at step 18).
 
+A policy inside the obs-orca shield (``model.shield: obs-orca``): pas.infer sends its velocity as
+it is and pas_driver shields it (ObsOrca::shield: the velocity obs-orca's ORCA step chooses with
+it as its preferred velocity, in the state of the observation it answers, then the env's
+limits). An untrained prior policy pushed by a constant (0.5, 0.5) m/s, so that the shield turns
+it, played in a scenario whose humans all have the driver's person_radius (0.35 m): here all
+four episodes end as the shielded core's, at the same step (successes in 28 to 101 steps), where
+the same policy without the shield collides in two of them.
+
 Walls: ``sim.launch config:=configs/corridor.yaml`` (or ``corner.yaml``) makes the fake robot
 play that wall scenario (docs/walls.md, "On the robot"), whose wall returns the driver paints
 into the grid as the core does. WALL_POLICY drives each scenario's test episodes, and the
@@ -317,3 +325,61 @@ def test_chain_drives_an_untrained_policy_that_corrects_obs_orca(tmp_path):
     # Here every episode ends as the core's, at the same step.
     both = [s for s in seeds if chain[s][0] == core[s][0] == "success"]
     assert all(abs(chain[s][1] - core[s][1]) <= STEP_TOL for s in both), "\n".join(rows)
+
+
+def test_chain_shields_a_policy_as_the_core_does(tmp_path):
+    """A policy inside the obs-orca shield (``model.shield``) through the chain: pas.infer sends
+    its velocity as it is, pas_driver replaces it with the velocity obs-orca's ORCA step chooses
+    with it as the preferred velocity and applies the env's limits (ObsOrca::shield), and each
+    episode ends as the core's evaluation of the same policy. The policy corrects obs-orca with
+    a constant push of (0.5, 0.5) m/s, so the shield has work to do; humans of the driver's
+    person_radius (0.35 m) in the fake robot's scenario, so that the driver's grids and obs-orca
+    are the core's."""
+    import torch
+    import yaml
+
+    from pas.config import load_config
+    from pas.deploy.export import export_policy
+    from pas.eval.episodes import run_episodes
+    from pas.learn.agent import AgentPolicy, build_agent
+    from pas.sim.envs import CrowdVectorEnv
+
+    radius = ["env.scenario.human_radius_min=0.35", "env.scenario.human_radius_max=0.35"]
+    cfg = load_config([ROOT / "configs" / "obs_fe.yaml"], [
+        "model.prior=obs-orca", "model.shield=obs-orca", "model.latent_dim=16",
+        "model.rnn_hidden=16", "model.rnn_input=16", "model.actor_hidden=16",
+        "model.critic_hidden=[16,16]", "model.state_embed=8", "env.grid.size=50",
+        "env.grid.resolution=0.2", "model.channels=[4,4,8,4]", *radius])
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump({"env": {"scenario": {
+        "human_radius_min": 0.35, "human_radius_max": 0.35}}}))
+    torch.manual_seed(0)
+    agent = build_agent(cfg)
+    with torch.no_grad():
+        agent.model.action_mean.bias.fill_(0.5)
+    model = tmp_path / "shield.ts"
+    meta = export_policy(agent, model, parity_steps=8)
+    assert meta["shield"] == "obs-orca"
+    seeds = list(range(1000, 1000 + PRIOR_EPISODES))
+    names = {1: "success", 2: "collision", 3: "timeout"}
+    core = {}
+    for policy in ("shielded", "unshielded"):
+        p = AgentPolicy(agent)
+        if policy == "unshielded":
+            p.shield = None
+        records, _ = run_episodes(CrowdVectorEnv(1, cfg.env, seed_base=seeds[0]), p,
+                                  len(seeds), seeds[0])
+        core[policy] = {r.seed: (names[r.code], r.steps) for r in records}
+    chain = play_seeds(seeds, model, tmp_path, scenario)
+    rows = [f"seed {s}: chain {chain[s][0]} in {chain[s][1]} steps, core {core['shielded'][s][0]} "
+            f"in {core['shielded'][s][1]} steps (unshielded {core['unshielded'][s][0]} in "
+            f"{core['unshielded'][s][1]})" for s in seeds]
+    print("\n".join(rows))
+    log = (tmp_path / f"launch{seeds[0]}.log").read_text()
+    assert "through the model's obs-orca shield" in log, log[-3000:]
+    # the shield matters in these episodes ...
+    assert core["shielded"] != core["unshielded"], "\n".join(rows)
+    # ... and the chain ends them as the shielded core does
+    assert all(chain[s][0] == core["shielded"][s][0] for s in seeds), "\n".join(rows)
+    assert all(abs(chain[s][1] - core["shielded"][s][1]) <= STEP_TOL for s in seeds), \
+        "\n".join(rows)

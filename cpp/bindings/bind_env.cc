@@ -220,6 +220,15 @@ std::string shape_str(const py::array& a) {
   return s + (a.ndim() == 1 ? ",)" : ")");
 }
 
+// (N, 2) float32, C-contiguous: the actions of BatchEnv::step and orca_shield.
+void check_actions(const py::array& actions, py::ssize_t n) {
+  if (!actions.dtype().is(py::dtype::of<float>()))
+    throw py::type_error("actions.dtype should be float32, got " + std::string(py::str(actions.dtype())));
+  if (actions.ndim() != 2 || actions.shape(0) != n || actions.shape(1) != 2)
+    throw py::value_error("actions.shape should be (" + std::to_string(n) + ", 2), got " + shape_str(actions));
+  if (!(actions.flags() & py::array::c_style)) throw py::value_error("actions must be C-contiguous");
+}
+
 std::string shape_str(const std::vector<py::ssize_t>& shape) {
   std::string s = "(";
   for (std::size_t k = 0; k < shape.size(); ++k) s += (k ? ", " : "") + std::to_string(shape[k]);
@@ -524,11 +533,7 @@ void init_env(py::module_& m) {
           "step",
           [](PyBatchEnv& w, const py::array& actions) {
             const py::ssize_t n = w.env->num_envs();
-            if (!actions.dtype().is(py::dtype::of<float>()))
-              throw py::type_error("actions.dtype should be float32, got " + std::string(py::str(actions.dtype())));
-            if (actions.ndim() != 2 || actions.shape(0) != n || actions.shape(1) != 2)
-              throw py::value_error("actions.shape should be (" + std::to_string(n) + ", 2), got " + shape_str(actions));
-            if (!(actions.flags() & py::array::c_style)) throw py::value_error("actions must be C-contiguous");
+            check_actions(actions, n);
             const float* a = static_cast<const float*>(actions.data());
             py::gil_scoped_release release;
             w.env->step(a);
@@ -548,6 +553,24 @@ void init_env(py::module_& m) {
           },
           py::arg("ground_truth"), py::arg("params"),
           "Actions of the ORCA robot for every env: against all humans or only detected ones.")
+      .def(
+          "orca_shield",
+          [](PyBatchEnv& w, const py::array& actions, const py::dict& orca) {
+            const py::ssize_t n = w.env->num_envs();
+            check_actions(actions, n);
+            const RobotOrcaParams o = robot_orca_from(orca);
+            py::array_t<float> out({n, py::ssize_t(2)});
+            float* ptr = out.mutable_data();
+            const float* a = static_cast<const float*>(actions.data());
+            {
+              py::gil_scoped_release release;
+              w.env->orca_shield(a, o, ptr);
+            }
+            return out;
+          },
+          py::arg("actions"), py::arg("params"),
+          "The obs-orca shield of every env's action (holonomic, (N, 2) float32 velocities): the "
+          "velocity obs-orca's ORCA step chooses with that action as its preferred velocity.")
       .def(
           "env_state",
           [](PyBatchEnv& w, int i) {

@@ -237,4 +237,15 @@ void BatchEnv::orca_actions(bool ground_truth, const RobotOrcaParams& orca, floa
   });
 }
 
+void BatchEnv::orca_shield(const float* actions, const RobotOrcaParams& orca, float* out) {
+  orca.validate();
+  parallel_for([&](int b, int e) {
+    for (int i = b; i < e; ++i) {
+      const Vec2 a = envs_[i].orca_shield(Vec2(actions[2 * i], actions[2 * i + 1]), orca);
+      out[2 * i] = static_cast<float>(a.x());
+      out[2 * i + 1] = static_cast<float>(a.y());
+    }
+  });
+}
+
 }  // namespace pas

@@ -546,22 +546,15 @@ void CrowdEnv::robot_state(float* out) const {
   }
 }
 
-Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
-  const RobotOrcaBody body = RobotOrcaBody::of(params_.scenario);
-  std::vector<const Polygon*> obstacles;
+void CrowdEnv::orca_scene(bool ground_truth, std::vector<OrcaPerson>& people,
+                          std::vector<const Polygon*>& obstacles) const {
+  obstacles.clear();
   if (!walls_.empty()) {
     const auto& polygons = walls_.polygons();
     const std::vector<std::uint8_t> seen = walls_seen();
     for (std::size_t k = 0; k < polygons.size(); ++k)
       if (ground_truth || seen[k]) obstacles.push_back(&polygons[k]);
   }
-  Vec2 target = goal_;
-  if (!waypoints_.empty()) {
-    int passed = robot_route_;
-    target = route_target(robot_pos_, goal_, waypoints_[0],
-                          body.radius + body.radius_pad + o.safety_space, passed);
-  }
-  thread_local std::vector<OrcaPerson> people;
   people.clear();
   if (ground_truth) {
     for (int h = 0; h < num_humans(); ++h) people.push_back({humans_[h], human_vel_[h]});
@@ -569,8 +562,35 @@ Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
     for (const Detection& d : detector_.current())  // a phantom: untracked, standing still
       people.push_back({d.disk, d.id >= 0 ? observed_vel_[d.id] : Vec2(Vec2::Zero())});
   }
+}
+
+Vec2 CrowdEnv::orca_action(bool ground_truth, const RobotOrcaParams& o) const {
+  const RobotOrcaBody body = RobotOrcaBody::of(params_.scenario);
+  thread_local std::vector<OrcaPerson> people;
+  thread_local std::vector<const Polygon*> obstacles;
+  orca_scene(ground_truth, people, obstacles);
+  Vec2 target = goal_;
+  if (!waypoints_.empty()) {
+    int passed = robot_route_;
+    target = route_target(robot_pos_, goal_, waypoints_[0],
+                          body.radius + body.radius_pad + o.safety_space, passed);
+  }
   const RobotOrcaState robot{robot_pos_, robot_vel_, robot_theta_, unicycle_v_};
   return robot_orca_action(o, body, robot, target, target == goal_, people, obstacles);
+}
+
+Vec2 CrowdEnv::orca_shield(const Vec2& pref, const RobotOrcaParams& o) const {
+  const RobotOrcaBody body = RobotOrcaBody::of(params_.scenario);
+  if (body.kinematics != Kinematics::kHolonomic)
+    throw std::invalid_argument("the obs-orca shield takes a holonomic robot's action (a "
+                                "velocity); this scenario's robot is a unicycle");
+  thread_local std::vector<OrcaPerson> people;
+  thread_local std::vector<const Polygon*> obstacles;
+  orca_scene(false, people, obstacles);
+  // a non-finite action counts as zero, as in step()
+  const Vec2 p = std::isfinite(pref.x()) && std::isfinite(pref.y()) ? pref : Vec2(Vec2::Zero());
+  const RobotOrcaState robot{robot_pos_, robot_vel_, robot_theta_, unicycle_v_};
+  return robot_orca_velocity(o, body, robot, p, people, obstacles);
 }
 
 }  // namespace pas

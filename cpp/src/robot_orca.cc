@@ -26,10 +26,10 @@ void RobotOrcaBody::validate(const char* prefix) const {
           max_speed);
 }
 
-Vec2 robot_orca_action(const RobotOrcaParams& o, const RobotOrcaBody& body,
-                       const RobotOrcaState& robot, const Vec2& target, bool arrive,
-                       const std::vector<OrcaPerson>& people,
-                       const std::vector<const Polygon*>& obstacles) {
+Vec2 robot_orca_velocity(const RobotOrcaParams& o, const RobotOrcaBody& body,
+                         const RobotOrcaState& robot, const Vec2& pref,
+                         const std::vector<OrcaPerson>& people,
+                         const std::vector<const Polygon*>& obstacles) {
   thread_local std::unique_ptr<orca::Simulator<double>> planner;
   orca::AgentParams<double> p;
   p.neighbor_dist = o.neighbor_dist;
@@ -52,10 +52,7 @@ Vec2 robot_orca_action(const RobotOrcaParams& o, const RobotOrcaBody& body,
     planner->process_obstacles();
   }
   planner->add_agent(to_orca(robot.position), p, to_orca(robot.velocity));
-  Vec2 pref = target - robot.position;
-  const double d = pref.norm();
-  if (d > 1.0 || (d > 0.0 && !arrive)) pref /= d;
-  planner->set_agent_pref_velocity(0, to_orca(pref * o.pref_speed));
+  planner->set_agent_pref_velocity(0, to_orca(pref));
   for (const OrcaPerson& person : people) {
     // The robot's parameters but the person's radius; the speed limit is the robot's, which
     // changes nothing the robot does (OrcaPerson).
@@ -66,7 +63,17 @@ Vec2 robot_orca_action(const RobotOrcaParams& o, const RobotOrcaBody& body,
     planner->set_agent_pref_velocity(i, to_orca(person.velocity));
   }
   planner->do_step();
-  const Vec2 v = from_orca(planner->agent_velocity(0));
+  return from_orca(planner->agent_velocity(0));
+}
+
+Vec2 robot_orca_action(const RobotOrcaParams& o, const RobotOrcaBody& body,
+                       const RobotOrcaState& robot, const Vec2& target, bool arrive,
+                       const std::vector<OrcaPerson>& people,
+                       const std::vector<const Polygon*>& obstacles) {
+  Vec2 pref = target - robot.position;
+  const double d = pref.norm();
+  if (d > 1.0 || (d > 0.0 && !arrive)) pref /= d;
+  const Vec2 v = robot_orca_velocity(o, body, robot, pref * o.pref_speed, people, obstacles);
   if (body.kinematics == Kinematics::kHolonomic) return v;
   // Unicycle: turn towards the ORCA velocity and match its forward component.
   const double speed = v.norm();

@@ -97,3 +97,61 @@ TEST(RobotOrcaTest, BodyValidationNamesTheField) {
   b.radius_pad = std::nan("");
   EXPECT_THROW(b.validate(), std::invalid_argument);
 }
+
+TEST(RobotOrcaShieldTest, TheActionIsTheVelocityPlannerWithOrcasOwnPreference) {
+  // robot_orca_action (holonomic) is robot_orca_velocity with o.pref_speed towards the target,
+  // and the env's shield is the velocity planner on obs-orca's inputs.
+  EnvParams p;
+  RobotOrcaParams o;
+  CrowdEnv env(p);
+  env.reset(1003);
+  int deflected = 0;
+  for (int t = 0; t < 40 && env.step_count() == t; ++t) {
+    std::vector<OrcaPerson> people;
+    for (const Detection& d : env.detections())
+      people.push_back({d.disk, env.observed_velocities()[d.id]});
+    const RobotOrcaState robot{env.robot_position(), env.robot_velocity(), env.robot_heading(),
+                               env.robot_speed_command()};
+    const RobotOrcaBody body = RobotOrcaBody::of(p.scenario);
+    Vec2 pref = env.goal() - robot.position;
+    const double d = pref.norm();
+    if (d > 1.0) pref /= d;
+    ASSERT_EQ(robot_orca_velocity(o, body, robot, pref * o.pref_speed, people),
+              robot_orca_action(o, body, robot, env.goal(), true, people)) << "step " << t;
+    // a preference straight at the nearest detection is deflected by the shield
+    if (!people.empty()) {
+      const Vec2 at = people[0].disk.center - robot.position;
+      const Vec2 rush = at.normalized() * 1.5;
+      const Vec2 v = env.orca_shield(rush, o);
+      ASSERT_EQ(v, robot_orca_velocity(o, body, robot, rush, people));
+      deflected += (v - rush).norm() > 1e-6;
+    }
+    const Vec2 a = env.orca_action(false, o);
+    env.step(a.x(), a.y());
+  }
+  EXPECT_GT(deflected, 5);
+}
+
+TEST(RobotOrcaShieldTest, WithNobodyInSightThePreferenceIsKeptWithinTheSpeedLimit) {
+  EnvParams p;
+  p.scenario.num_humans = 0;
+  RobotOrcaParams o;
+  CrowdEnv env(p);
+  env.reset(1000);
+  const Vec2 slow(0.3, -0.2);
+  const Vec2 v = env.orca_shield(slow, o);
+  EXPECT_NEAR((v - slow).norm(), 0.0, 1e-12);
+  const Vec2 fast = env.orca_shield(Vec2(30.0, 40.0), o);
+  EXPECT_NEAR(fast.norm(), p.scenario.robot_max_speed, 1e-9);
+  EXPECT_NEAR(fast.x() / fast.y(), 0.75, 1e-9);
+  EXPECT_EQ(env.orca_shield(Vec2(std::nan(""), 1.0), o), Vec2(0.0, 0.0));
+}
+
+TEST(RobotOrcaShieldTest, AUnicycleIsRefused) {
+  EnvParams p;
+  p.scenario.kinematics = Kinematics::kUnicycle;
+  p.scenario.robot_max_speed = 0.5;
+  CrowdEnv env(p);
+  env.reset(1000);
+  EXPECT_THROW(env.orca_shield(Vec2(0.1, 0.0), RobotOrcaParams()), std::invalid_argument);
+}

@@ -150,6 +150,8 @@ class BatchEnv {
 
   // ORCA robot actions for every env: (N, 2) into `out`.
   void orca_actions(bool ground_truth, const RobotOrcaParams& orca, float* out);
+  // The obs-orca shield for every env: CrowdEnv::orca_shield of the (N, 2) actions into `out`.
+  void orca_shield(const float* actions, const RobotOrcaParams& orca, float* out);
 
   CrowdEnv& env(int i) { return envs_.at(i); }
   const CrowdEnv& env(int i) const { return envs_.at(i); }

@@ -26,6 +26,8 @@
 
 namespace pas {
 
+struct OrcaPerson;  // robot_orca.h
+
 namespace orca {
 template <typename Real>
 class Simulator;
@@ -297,6 +299,12 @@ class CrowdEnv {
   // route's next point (the goal once the straight way there is clear).
   Vec2 orca_action(bool ground_truth, const RobotOrcaParams& orca) const;
 
+  // The obs-orca shield (model.shield): the velocity obs-orca's ORCA step chooses now (the same
+  // detections and seen walls as orca_action(false)) when its preferred velocity is `pref`, a
+  // holonomic robot's action [m/s] (a non-finite one counts as zero). Throws
+  // std::invalid_argument for a unicycle.
+  Vec2 orca_shield(const Vec2& pref, const RobotOrcaParams& orca) const;
+
   // Observation and ground-truth stacks, oldest frame first (codes of grid.h).
   void copy_obs_stack(std::uint8_t* out) const;
   void copy_gt_stack(std::uint8_t* out) const;
@@ -334,6 +342,10 @@ class CrowdEnv {
   const EpisodeStats& stats() const { return stats_; }
 
  private:
+  // The people and walls the robot's ORCA avoids: every human and wall (ground_truth) or the
+  // current detections and the walls seen this step.
+  void orca_scene(bool ground_truth, std::vector<OrcaPerson>& people,
+                  std::vector<const Polygon*>& obstacles) const;
   void resize_crowd(int n);  // the per-human vectors
   void draw_episode_settings(std::uint64_t seed);  // crowd size, visibility, fault levels
   // Scenes with walls (crowd_walls.cc): the episode's layout dimensions and frame from their

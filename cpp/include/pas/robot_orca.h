@@ -67,4 +67,14 @@ Vec2 robot_orca_action(const RobotOrcaParams& o, const RobotOrcaBody& body,
                        const std::vector<OrcaPerson>& people,
                        const std::vector<const Polygon*>& obstacles = {});
 
+// The velocity [m/s] one ORCA step of the robot chooses among `people` and `obstacles` (as in
+// robot_orca_action) when its preferred velocity is `pref` [m/s], whatever the kinematics:
+// the velocity closest to `pref` that keeps clear of them over ORCA's horizons, within
+// body.max_speed. robot_orca_action is this with pref = o.pref_speed towards its target; the
+// obs-orca shield (model.shield) is this with pref = the policy's action.
+Vec2 robot_orca_velocity(const RobotOrcaParams& o, const RobotOrcaBody& body,
+                         const RobotOrcaState& robot, const Vec2& pref,
+                         const std::vector<OrcaPerson>& people,
+                         const std::vector<const Polygon*>& obstacles = {});
+
 }  // namespace pas

@@ -263,7 +263,7 @@ void DriverParams::take_model_geometry(const ModelGeometry& g,
       {"grid_range_max", num(laser.range_max), num(g.range_max),
        std::fabs(laser.range_max - g.range_max) < 1e-9},
   };
-  if (!g.prior.empty()) {  // the values of the obs-orca it was trained to correct
+  if (!g.prior.empty() || !g.shield.empty()) {  // the values of the obs-orca it was trained with
     const auto row = [&rows](const std::string& key, double mine, double model) {
       rows.push_back({key, num(mine), num(model), mine == model});
     };
@@ -301,13 +301,15 @@ void DriverParams::take_model_geometry(const ModelGeometry& g,
   laser.range_min = g.range_min;
   laser.range_max = g.range_max;
   model_prior = g.prior;
-  if (!g.prior.empty()) {
+  model_shield = g.shield;
+  if (!g.prior.empty() || !g.shield.empty()) {
     obs_orca.orca = g.robot_orca;
     obs_orca.body.radius = g.robot_radius;
     obs_orca.body.radius_pad = g.orca_radius_pad;
     obs_orca.body.max_speed = g.robot_max_speed;
     obs_orca.tracker = g.tracker;
   }
+  if (!g.shield.empty()) obs_orca.robot_max_accel = g.robot_max_accel;
 }
 
 // ---- set-up --------------------------------------------------------------------------------------
@@ -365,8 +367,12 @@ Driver::Driver(ros::NodeHandle nh, ros::NodeHandle pnh)
            "horizon %g s, person radius %g m, tracker gate %g m) from %s%s",
            o.pref_speed, p_.obs_orca.body.max_speed, o.safety_space, o.time_horizon,
            p_.person_radius, p_.obs_orca.tracker_gate,
-           p_.model_prior.empty() ? "the parameters" : "the model",
+           p_.model_prior.empty() && p_.model_shield.empty() ? "the parameters" : "the model",
            p_.model_prior.empty() ? "" : ", the policy's prior");
+  if (!p_.model_shield.empty())
+    ROS_INFO("pas_driver: every command goes through the model's %s shield (the velocity "
+             "obs-orca's ORCA step chooses with it as its preferred velocity)",
+             p_.model_shield.c_str());
 }
 
 Driver::~Driver() {
@@ -576,6 +582,19 @@ void Driver::on_lcm_command(const lcm::ReceiveBuffer* rbuf, const std::string&) 
     ROS_WARN_THROTTLE(5.0, "pas_driver: LCM command rejected (%s), %llu so far",
                       decode_error_name(e), static_cast<unsigned long long>(lcm_rejects_.total()));
     return;
+  }
+  if (!p_.model_shield.empty() && m.kinematics != 1) {
+    // the policy's action is the preferred velocity of obs-orca's ORCA step in the state of the
+    // observation it answers (the simulator's CrowdEnv::orca_shield)
+    const std::optional<pas::Vec2> v = stream_.shield(m.obs_seq, pas::Vec2(m.vx, m.vy));
+    if (!v) {
+      ROS_WARN_THROTTLE(5.0, "pas_driver: command refused (it answers observation %lld, which "
+                        "the shield does not hold: not among this episode's last %zu)",
+                        static_cast<long long>(m.obs_seq), ObsOrca::kScenesKept);
+      return;
+    }
+    m.vx = v->x();
+    m.vy = v->y();
   }
   Command c;
   c.seq = m.seq;

@@ -183,10 +183,29 @@ std::string text(const Json& obj, const std::string& key, const std::string& pat
 }
 
 // The "prior" of a policy that corrects obs-orca and the config values its obs-orca used.
+void read_obs_orca_config(const Json& doc, ModelGeometry& g);
+
 void read_prior(const Json& doc, ModelGeometry& g) {
   g.prior = text(doc, "prior", "");
   if (g.prior != "obs-orca")
     fail("metadata.json: prior '" + g.prior + "' (pas_driver computes obs-orca's action only)");
+  read_obs_orca_config(doc, g);
+}
+
+// The "shield" of a policy inside obs-orca's ORCA step (holonomic only).
+void read_shield(const Json& doc, ModelGeometry& g) {
+  g.shield = text(doc, "shield", "");
+  if (g.shield != "obs-orca")
+    fail("metadata.json: shield '" + g.shield + "' (pas_driver has the obs-orca shield only)");
+  if (g.kinematics != "holonomic")
+    fail("metadata.json: shield obs-orca with kinematics '" + g.kinematics +
+         "' (the shield takes a holonomic velocity)");
+  g.robot_max_accel = number(field(doc, "limits", ""), "robot_max_accel", "limits.");
+  read_obs_orca_config(doc, g);
+}
+
+// The config values obs-orca had in training (a prior's or a shield's).
+void read_obs_orca_config(const Json& doc, ModelGeometry& g) {
   const Json& config = field(doc, "config", "");
   const Json& orca = field(config, "robot_orca", "config.");
   pas::RobotOrcaParams::for_each_field(g.robot_orca, [&](const char* key, auto& value,
@@ -302,6 +321,7 @@ ModelGeometry parse_model_geometry(const std::string& json) {
   g.range_min = number(laser, "range_min", "laser.");
   g.range_max = number(laser, "range_max", "laser.");
   if (doc.fields.count("prior")) read_prior(doc, g);
+  if (doc.fields.count("shield")) read_shield(doc, g);
   return g;
 }
 

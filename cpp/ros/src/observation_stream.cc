@@ -299,7 +299,7 @@ void ObservationStream::send_observation(const sensor_msgs::LaserScan& scan, con
   for (const pas::Circle& c : people) people_centres_.push_back(c.center);
   const pas::Vec2 prior = obs_orca_.action(
       {pas::Vec2(base.x, base.y), pas::Vec2(o.vx, o.vy), base.yaw, tw.linear.x},
-      pas::Vec2(goal_x_, goal_y_), people_centres_, scan.header.stamp.toSec());
+      pas::Vec2(goal_x_, goal_y_), people_centres_, scan.header.stamp.toSec(), o.seq);
   o.obs_orca_action[0] = prior.x();
   o.obs_orca_action[1] = prior.y();
   o.time_step = p_.time_step;

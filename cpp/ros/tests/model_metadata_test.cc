@@ -61,6 +61,19 @@ const char* kMeta = R"({
  "parity": {"max_abs_diff": 0.0, "nan": NaN}, "source_checkpoint": null
 })";
 
+// `m` with `what` replaced by `with` must be refused with a message containing `why`.
+void refused(std::string m, const std::string& what, const std::string& with,
+             const std::string& why) {
+  m.replace(m.find(what), what.size(), with);
+  try {
+    pas_ros::parse_model_geometry(m);
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+    return;
+  }
+  ADD_FAILURE() << "accepted; expected: " << why;
+}
+
 }  // namespace
 
 TEST(ModelMetadata, ReadsTheStoredMemberAndTheGeometry) {
@@ -128,17 +141,6 @@ TEST(ModelMetadata, APriorPolicyBringsItsObsOrcaValues) {
   EXPECT_EQ(g.robot_radius, 0.25);
   EXPECT_EQ(g.orca_radius_pad, 0.02);
   EXPECT_EQ(g.robot_max_speed, 1.5);
-  auto refused = [](std::string m, const std::string& what, const std::string& with,
-                    const std::string& why) {
-    m.replace(m.find(what), what.size(), with);
-    try {
-      pas_ros::parse_model_geometry(m);
-    } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << "accepted; expected: " << why;
-  };
   refused(meta, "\"obs-orca\"", "\"gt-orca\"", "computes obs-orca's action only");
   refused(meta, "\"pref_speed\": 1.25", "\"pref\": 1.25", "no config.robot_orca.pref_speed");
   refused(meta, "\"max_neighbors\": 7", "\"max_neighbors\": 7.5", "is not an integer");
@@ -156,4 +158,27 @@ TEST(ModelMetadata, APriorPolicyBringsItsObsOrcaValues) {
   refused(tracked, "\"alpha\": 0.5", "\"alpha\": 0", "config.env.tracker.alpha");
   refused(tracked, "\"max_gap\": 4", "\"max_gap\": 2.5", "is not an integer");
   refused(tracked, "\"max_gap\": 4", "\"gap\": 4", "no config.env.tracker.max_gap");
+}
+
+TEST(ModelMetadata, AShieldedPolicyBringsItsObsOrcaValuesAndItsAccelerationLimit) {
+  std::string meta = kMeta;
+  EXPECT_TRUE(pas_ros::parse_model_geometry(meta).shield.empty());
+  const std::string shield = R"( "shield": "obs-orca", "config": {
+   "robot_orca": {"neighbor_dist": 8.0, "max_neighbors": 7, "time_horizon": 4.0,
+                  "time_horizon_obst": 3.0, "safety_space": 0.05, "pref_speed": 1.25},
+   "env": {"scenario": {"robot_radius": 0.25, "orca_radius_pad": 0.02, "robot_max_speed": 1.5}}},)";
+  meta.insert(meta.find("\"format\""), shield);
+  refused(meta, "\"robot_max_speed\": 2.0}", "\"robot_max_speed\": 2.0}",
+          "no limits.robot_max_accel");
+  meta.replace(meta.find("\"robot_max_speed\": 2.0}"), 23,
+               "\"robot_max_speed\": 2.0, \"robot_max_accel\": 1.5}");
+  const pas_ros::ModelGeometry g = pas_ros::parse_model_geometry(meta);
+  EXPECT_EQ(g.shield, "obs-orca");
+  EXPECT_TRUE(g.prior.empty());
+  EXPECT_EQ(g.robot_max_accel, 1.5);
+  EXPECT_EQ(g.robot_orca.pref_speed, 1.25);
+  EXPECT_EQ(g.robot_max_speed, 1.5);
+  refused(meta, "\"shield\": \"obs-orca\"", "\"shield\": \"gt-orca\"", "the obs-orca shield only");
+  refused(meta, "\"kinematics\": \"holonomic\"", "\"kinematics\": \"unicycle\"",
+          "takes a holonomic velocity");
 }

@@ -12,7 +12,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <optional>
 #include <vector>
 
 #include "pas/crowd.h"
@@ -239,4 +241,69 @@ TEST(ObsOrca, ParametersAreCheckedWithTheDriversNames) {
   p = pas_ros::ObsOrcaParams();
   p.tracker.max_gap = 0;
   EXPECT_THROW(pas_ros::ObsOrca{p}, std::invalid_argument);
+}
+
+// The obs-orca shield on the robot side (ObsOrca::shield: model.shield) against the core env's
+// (CrowdEnv::orca_shield, then CrowdEnv::step's limits): a policy that rushes at the goal at
+// 1.5 m/s, shielded, drives 20 test episodes of the paper's holonomic robot among humans of the
+// driver's person_radius. Where the association is the simulator's, the velocity the robot side
+// sends is the velocity the env moved the robot with, bit for bit.
+TEST(ObsOrcaShieldTest, TheShieldedVelocityIsTheCoresWhereAssociated) {
+  pas::EnvParams p;
+  p.scenario.human_radius_min = p.scenario.human_radius_max = 0.35;
+  const pas::RobotOrcaParams orca;
+  pas_ros::ObsOrcaParams q;
+  q.orca = orca;
+  q.body = pas::RobotOrcaBody::of(p.scenario);
+  q.person_radius = 0.35;
+  q.robot_max_accel = p.scenario.robot_max_accel;
+  pas_ros::ObsOrca robot_side(q);
+  pas::CrowdEnv env(p);
+  int steps = 0, equal = 0, turned = 0, collisions = 0;
+  for (int e = 0; e < 20; ++e) {
+    env.reset(1000 + e);
+    robot_side.reset();
+    for (int t = 0; t < p.scenario.max_steps; ++t) {
+      std::vector<pas::Vec2> centres;
+      for (const pas::Detection& d : env.detections()) centres.push_back(d.disk.center);
+      const pas::RobotOrcaState state{env.robot_position(), env.robot_velocity(),
+                                      env.robot_heading(), env.robot_speed_command()};
+      robot_side.action(state, env.goal(), centres, t * p.scenario.time_step, t + 1);
+      const pas::Vec2 rush = (env.goal() - env.robot_position()).normalized() * 1.5;
+      const std::optional<pas::Vec2> mine = robot_side.shield(t + 1, rush);
+      ASSERT_TRUE(mine.has_value());
+      const pas::Vec2 core = env.orca_shield(rush, orca);
+      turned += (core - rush).norm() > 1e-6;
+      const pas::StepResult r = env.step(core.x(), core.y());
+      ++steps;
+      equal += *mine == env.robot_velocity();
+      if (r.terminated || r.truncated) {
+        collisions += r.code == pas::kInfoCollision;
+        break;
+      }
+    }
+  }
+  std::printf("[ parity   ] shield: %d steps, %d equal to the core's, %d turned by the shield, "
+              "%d collisions in 20 episodes\n", steps, equal, turned, collisions);
+  EXPECT_GT(turned, steps / 10);
+  EXPECT_GT(equal, steps * 95 / 100);
+  // What the shield holds: the last kScenesKept observations of this episode only.
+  EXPECT_TRUE(robot_side.shield(1, pas::Vec2(1.0, 0.0)) == std::nullopt);
+  robot_side.reset();
+  EXPECT_TRUE(robot_side.shield(steps, pas::Vec2(1.0, 0.0)) == std::nullopt);
+}
+
+TEST(ObsOrcaShieldTest, ANonFinitePreferenceIsAStandstillPreference) {
+  pas_ros::ObsOrcaParams q;
+  q.body.kinematics = pas::Kinematics::kHolonomic;
+  q.body.max_speed = 2.0;
+  pas_ros::ObsOrca robot_side(q);
+  const pas::RobotOrcaState at_rest{pas::Vec2(0, 0), pas::Vec2(0.4, 0), 0.0, 0.0};
+  robot_side.action(at_rest, pas::Vec2(5, 0), {}, 0.0, 7);
+  EXPECT_EQ(*robot_side.shield(7, pas::Vec2(std::nan(""), 0.0)),
+            *robot_side.shield(7, pas::Vec2(0.0, 0.0)));
+  // with nobody around: the preference, then the acceleration limit from 0.4 m/s
+  const pas::Vec2 v = *robot_side.shield(7, pas::Vec2(3.0, 0.0));
+  EXPECT_NEAR(v.x(), 0.4 + q.robot_max_accel * q.body.time_step, 1e-12);
+  EXPECT_EQ(v.y(), 0.0);
 }

@@ -375,5 +375,32 @@ TEST(ObservationStreamTest, DetectionsWaitMustBeShorterThanTheTimeStep) {
   EXPECT_NO_THROW(p.validate());
 }
 
+// A shielded model brings its obs-orca's values and the env's acceleration limit, which the
+// shield applies after ORCA (ObsOrca::shield).
+TEST(DriverParamsTest, AShieldedModelBringsItsObsOrcaValuesAndItsAccelerationLimit) {
+  ModelGeometry g = unicycle_model();
+  g.kinematics = "holonomic";
+  g.shield = "obs-orca";
+  g.robot_orca.pref_speed = 1.25;
+  g.robot_radius = 0.3;
+  g.orca_radius_pad = 0.01;
+  g.robot_max_speed = 1.5;
+  g.robot_max_accel = 1.5;
+  DriverParams p;
+  p.model = "shield.ts";
+  p.take_model_geometry(g, {});
+  EXPECT_EQ(p.model_shield, "obs-orca");
+  EXPECT_TRUE(p.model_prior.empty());
+  EXPECT_FALSE(p.gate.unicycle);
+  EXPECT_EQ(p.obs_orca.robot_max_accel, 1.5);
+  EXPECT_EQ(p.obs_orca.orca.pref_speed, 1.25);
+  EXPECT_EQ(p.obs_orca.body.max_speed, 1.5);
+  DriverParams plain;
+  plain.model = "plain.ts";
+  plain.take_model_geometry(unicycle_model(), {});
+  EXPECT_TRUE(plain.model_shield.empty());
+  EXPECT_EQ(plain.obs_orca.robot_max_accel, ObsOrcaParams().robot_max_accel);
+}
+
 }  // namespace
 }  // namespace pas_ros

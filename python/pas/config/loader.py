@@ -362,7 +362,7 @@ HASH_OMITS_AT_DEFAULT = ("env.detector", "ppo.rl_trains_encoder", "model.rl_feat
                          "env.scenario.corner_arm_width", "env.scenario.corner_arm_length",
                          "env.scenario.wall_thickness", "env.scenario.layout_angle",
                          "env.scenario.layout_mirror", "env.scenario.obstacles",
-                         "model.prior", "env.tracker")
+                         "model.prior", "env.tracker", "model.shield")
 
 
 def config_hash(cfg: Config) -> str:

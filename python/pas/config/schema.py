@@ -303,6 +303,13 @@ class ModelConfig:
                     "is obs-orca; on the robot the driver computes obs-orca's action (without "
                     "walls: one trained with walls is not exported; docs/deployment.md); '' = "
                     "none (paper). models/policy.py", choices=("", "obs-orca"))
+    shield: str = _f("", "a model-based safety layer between the policy and the robot (ours): "
+                     "obs-orca = the policy's action (a holonomic velocity) is the preferred "
+                     "velocity of one obs-orca ORCA step, and the robot is sent the velocity "
+                     "ORCA chooses among the people it detects and the walls it sees (the same "
+                     "inputs as obs-orca, cfg.robot_orca); part of the env's dynamics for PPO "
+                     "(the policy's own sample is what it learns from); holonomic robots only; "
+                     "'' = none (paper). sim/orca_policy.py", choices=("", "obs-orca"))
 
 
 @dataclass

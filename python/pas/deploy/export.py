@@ -24,6 +24,12 @@ robot the driver's ``observation_t.obs_orca_action``, in the parity check the si
 ``env.orca_actions(False, robot_orca)``. The driver's obs-orca knows no walls, so such a policy
 trained with walls (``env.scenario.layout`` or ``obstacles``) is refused here.
 
+A policy inside the obs-orca shield (``model.shield: obs-orca``, holonomic) is exported as any
+other (its module gives the policy's action, the shield's preferred velocity) with ``shield:
+"obs-orca"`` in its metadata: ``pas.infer`` then sends that action without the env's limits and
+pas_driver applies the shield and then the limits, as the simulator's env does
+(``ObsOrca::shield``). Trained with walls it is refused, as a prior is.
+
 Metadata (``metadata.json`` inside the archive, so that the sha256 covers it) records the grid
 shape and frames, the state layout, the kinematics and limits, the control period, the config
 hash and the parity result; a policy that corrects obs-orca also ``prior: "obs-orca"`` and its
@@ -118,6 +124,7 @@ class ExportedPriorPolicy(nn.Module):
 
 
 PRIORS = ("obs-orca",)  # what the robot chain computes (observation_t.obs_orca_action)
+SHIELDS = ("obs-orca",)  # what pas_driver applies to a command (ObsOrca::shield)
 PRIOR_INPUT = {"dim": 2, "name": "prior", "source": "observation_t.obs_orca_action",
                "meaning": "obs-orca's action in this state, in the action's units (holonomic: "
                           "desired velocity (vx, vy) [m/s], map frame; unicycle: (dv [m/s], "
@@ -160,6 +167,8 @@ def build_metadata(cfg: Config, rnn_hidden: int, source: str = "") -> dict:
     if cfg.model.prior:  # absent otherwise: the files of policies without one stay as they were
         meta["prior"] = cfg.model.prior
         meta["prior_input"] = dict(PRIOR_INPUT)
+    if cfg.model.shield:  # absent otherwise, as the prior
+        meta["shield"] = cfg.model.shield
     return meta
 
 
@@ -230,6 +239,11 @@ def check_metadata(meta: dict, where: str = "model") -> None:
         if meta.get("prior") is not None and meta["prior"] not in PRIORS:
             raise ModelFileError(f"{where}: prior {meta['prior']!r}: the robot chain computes "
                                  f"{', '.join(PRIORS)} only")
+        if meta.get("shield") is not None and (meta["shield"] not in SHIELDS
+                                               or meta["kinematics"] != "holonomic"):
+            raise ModelFileError(f"{where}: shield {meta['shield']!r} with kinematics "
+                                 f"{meta['kinematics']!r}: the robot chain has the "
+                                 f"{', '.join(SHIELDS)} shield of a holonomic policy only")
         for k in ("time_step", "robot_max_speed", "robot_max_accel", "unicycle_max_dv",
                   "unicycle_max_dtheta"):
             if not float(meta["limits"][k]) > 0:
@@ -322,13 +336,18 @@ def export_policy(agent, out: str | Path, source: str = "", parity_steps: int = 
     if cfg.model.prior and cfg.model.prior not in PRIORS:
         raise ValueError(f"model.prior {cfg.model.prior}: the robot chain computes "
                          f"{', '.join(PRIORS)} only")
-    if cfg.model.prior and cfg.env.has_walls():
-        raise ValueError(f"this policy corrects {cfg.model.prior} and was trained with walls "
-                         f"(env.scenario.layout {cfg.env.scenario.layout_text()}, "
-                         f"{len(cfg.env.scenario.obstacles)} obstacles): the simulator's "
-                         f"{cfg.model.prior} avoids the walls it sees, the driver's knows none "
-                         "(it has no polygons), so the robot would give it another prior than "
-                         "training did; export a policy trained in the open")
+    if cfg.model.shield and cfg.model.shield not in SHIELDS:
+        raise ValueError(f"model.shield {cfg.model.shield}: the robot chain has "
+                         f"{', '.join(SHIELDS)} only")
+    uses = [f"corrects {cfg.model.prior}" if cfg.model.prior else "",
+            f"acts inside the {cfg.model.shield} shield" if cfg.model.shield else ""]
+    if any(uses) and cfg.env.has_walls():
+        raise ValueError(f"this policy {' and '.join(u for u in uses if u)} and was trained "
+                         f"with walls (env.scenario.layout {cfg.env.scenario.layout_text()}, "
+                         f"{len(cfg.env.scenario.obstacles)} obstacles): the simulator's obs-orca "
+                         "avoids the walls it sees, the driver's knows none (it has no "
+                         "polygons), so the robot would act otherwise than training did; export "
+                         "a policy trained in the open")
     scripted = script_module(agent)
     records = record_observations(agent.config, agent, parity_steps, seed)
     worst = parity_check(agent, scripted, records)

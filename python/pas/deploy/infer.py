@@ -31,6 +31,8 @@ Action to command (exactly the simulator's limits, from the metadata): holonomic
 change towards the desired velocity is limited to robot_max_accel * time_step and the speed to
 robot_max_speed; unicycle, v = clip(v + clip(dv), +-robot_max_speed), omega = clip(dtheta) /
 time_step, with v from the observation. The driver applies its own, independent safety limits.
+A policy inside the obs-orca shield (metadata ``shield``): its velocity goes out as it is, and
+the driver applies the shield and then the env's limits (``ObsOrca::shield``).
 
 Arguments of the form ``name:=value`` (what roslaunch adds) are ignored.
 """
@@ -170,6 +172,9 @@ class PolicyRunner:
         self._state = torch.zeros(1, self.state_dim)
         # a policy that corrects obs-orca: obs-orca's action is its fourth input (export.py)
         self.prior = self.meta.get("prior")
+        # a policy inside the obs-orca shield: its action goes out as it is (holonomic), the
+        # driver shields it and then applies the env's limits (ObsOrca::shield)
+        self.shield = self.meta.get("shield")
         self.probe()
 
     def probe(self) -> None:
@@ -239,6 +244,17 @@ class PolicyRunner:
 
     def state_vector(self, obs) -> np.ndarray:
         return state_vector(self.kinematics, obs)
+
+    def command(self, action, obs) -> tuple[float, float, float, float]:
+        """(vx, vy, v, omega) to send for `action` in `obs`: the env's limits
+        (``action_to_command``); a shielded policy's velocity as it is (non-finite: zero), which
+        the driver shields and then limits (``ObsOrca::shield``)."""
+        if not self.shield:
+            return action_to_command(self.kinematics, action, obs, self.limits)
+        a0, a1 = float(action[0]), float(action[1])
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            return 0.0, 0.0, 0.0, 0.0
+        return a0, a1, 0.0, 0.0
 
     def step(self, obs) -> np.ndarray:
         torch = self.torch
@@ -352,8 +368,7 @@ class InferenceNode:
             self.runner.reset()
         self.last_answered = obs
         action = self.runner.step(obs)
-        vx, vy, v, omega = action_to_command(self.runner.kinematics, action, obs,
-                                             self.runner.limits)
+        vx, vy, v, omega = self.runner.command(action, obs)
         cmd = M.types.velocity_cmd_t()
         cmd.schema_version, cmd.kinematics = M.SCHEMA_VERSION, self.runner.kin_code
         cmd.vx, cmd.vy, cmd.v, cmd.omega = vx, vy, v, omega

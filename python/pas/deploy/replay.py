@@ -18,7 +18,7 @@ the order in which it handled them, and when). Three steps:
    it), then the model's geometry, as the driver takes it from its ``model`` parameter.
 2. The policy runs on every observation as pas.infer runs it: the sha256-verified TorchScript
    file, one torch thread, the same 20 warm-up calls, the recurrent state carried and reset at a
-   new episode, ``action_to_command`` with the model's limits. pas.infer answers only the newest
+   new episode, ``PolicyRunner.command`` (the model's limits). pas.infer answers only the newest
    observation when it falls behind; the replay answers every one.
 3. Outputs in ``--out``: ``observations.lcmlog`` (an LCM event log of the observation_t
    messages, timestamped with their receipt time; ``lcm-logplayer`` plays it to pas.infer),
@@ -50,7 +50,7 @@ import numpy as np
 from pas.config import ConfigError, read_yaml
 from pas.deploy import lcm_msgs as M
 from pas.deploy.export import ModelFileError
-from pas.deploy.infer import PolicyRunner, action_to_command, starts_over
+from pas.deploy.infer import PolicyRunner, starts_over
 from pas.resources import current_clone, find_data
 from pas.util import PasError, atomic_replace, atomic_write_bytes
 
@@ -196,7 +196,7 @@ def run_policy(runner: PolicyRunner, steps: list[ReplayStep]) -> None:
             runner.reset()
         last = o
         action = runner.step(o)
-        st.command = action_to_command(runner.kinematics, action, o, runner.limits)
+        st.command = runner.command(action, o)
 
 
 def write_commands(path: Path, steps: list[ReplayStep]) -> None:

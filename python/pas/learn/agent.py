@@ -29,7 +29,7 @@ from pas.learn.models import (GTVAE, OnRobotPolicy, OnRobotPriorPolicy, Recurren
 from pas.learn.models.vae import GRID_SIZE
 from pas.learn.ppo.storage import grid_to_float, to_device
 from pas.resources import find_data
-from pas.sim.orca_policy import OrcaPolicy
+from pas.sim.orca_policy import OrcaPolicy, make_shield
 
 __all__ = ["Agent", "configure_torch", "AgentPolicy", "validation_scores", "largest_divisor",
            "build_agent", "load_agent", "resolve_device", "load_gt_vae_weights", "resolve_path",
@@ -165,6 +165,7 @@ class AgentPolicy:
         self.has_decoder = None  # known after the first decode
         prior = agent.config.model.prior
         self.prior = OrcaPolicy(prior, agent.config) if prior else None
+        self.shield = make_shield(agent.config)
 
     def reset(self, num_envs: int) -> None:
         self.hidden = self.agent.initial_state(num_envs)
@@ -173,7 +174,8 @@ class AgentPolicy:
         prior = None if self.prior is None else self.prior.act(env, obs, episode_start)
         actions, self.hidden = self.agent.act(obs, self.hidden, episode_start, deterministic=True,
                                               prior=prior)
-        return np.ascontiguousarray(np.asarray(actions, np.float32))
+        actions = np.ascontiguousarray(np.asarray(actions, np.float32))
+        return actions if self.shield is None else self.shield(env, actions)
 
     def decode(self, obs: dict) -> np.ndarray | None:
         if self.has_decoder is False:

@@ -26,7 +26,7 @@ from pas.config import Config
 from pas.learn.ppo.storage import RolloutStorage, grid_to_float, to_device
 from pas.learn.models import input_channels
 from pas.sim.envs import CrowdVectorEnv
-from pas.sim.orca_policy import OrcaPolicy
+from pas.sim.orca_policy import OrcaPolicy, make_shield
 
 __all__ = ["RolloutCollector", "RECENT_EPISODES"]
 
@@ -50,6 +50,8 @@ class RolloutCollector:
         self.teacher = OrcaPolicy(cfg.ppo.imitation, cfg) if cfg.ppo.imitation else None
         # model.prior: the robot whose action the policy's mean corrects, stored per step
         self.prior = OrcaPolicy(cfg.model.prior, cfg) if cfg.model.prior else None
+        # model.shield: what the robot is sent, from the policy's action (the env's dynamics)
+        self.shield = make_shield(cfg)
         # the frozen GT-VAE's PaS target of every G_t computed as it is stored (the actor thread
         # of async collection) instead of in compute_advantages
         self.targets_while_acting = False
@@ -126,7 +128,8 @@ class RolloutCollector:
             if self.teacher is None:
                 raise ValueError("the storage keeps a teacher's actions but ppo.imitation is ''")
             storage.teacher[step].copy_(self._orca_u(self.teacher, model, state))
-        return acted["action"].cpu().numpy()
+        actions = acted["action"].cpu().numpy()
+        return actions if self.shield is None else self.shield(self.envs, actions)
 
     def _orca_u(self, robot: OrcaPolicy, model, state: torch.Tensor) -> torch.Tensor:
         """`robot`'s action in the envs' current states, as the distribution's sample."""

@@ -207,6 +207,12 @@ class CrowdVectorEnv(VectorEnv):
         """Actions of the ORCA robot: against every human or only the detected ones."""
         return self.core.orca_actions(bool(ground_truth), robot_orca or {})
 
+    def orca_shield(self, actions: np.ndarray, robot_orca: dict | None = None) -> np.ndarray:
+        """The obs-orca shield of `actions` (N, 2) (holonomic velocities): the velocity each env's
+        obs-orca ORCA step chooses with the action as its preferred velocity (model.shield)."""
+        a = np.ascontiguousarray(np.asarray(actions, np.float32).reshape(self.num_envs, 2))
+        return self.core.orca_shield(a, robot_orca or {})
+
     def env_state(self, i: int) -> dict:
         return self.core.env_state(int(i))
 

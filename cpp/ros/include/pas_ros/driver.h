@@ -89,6 +89,9 @@ struct DriverParams {
   bool publish_receipts = true;     // the receipt log on ~receipts (receipt_log.h)
   std::string model;                // the policy file: its metadata sets the policy input
   std::string model_prior;          // the model's prior ("obs-orca": it corrects obs-orca; "")
+  // The model's shield ("obs-orca": every holonomic command is replaced by the velocity
+  // obs-orca's ORCA step chooses with it as the preferred velocity, ObsOrca::shield; "")
+  std::string model_shield;
 
   // Where read() finds a parameter: the ROS parameter server (from_ros, pas_driver) or
   // rosrun-style name:=value arguments (pas_replay). get() leaves `v` unchanged when the key is

@@ -28,9 +28,13 @@ struct ModelGeometry {
   // orca_radius_pad and robot_max_speed, and env.tracker (metadata "config"; a model exported
   // before env.tracker existed: the defaults), which the driver then takes.
   std::string prior;
+  // A policy inside the obs-orca shield (metadata "shield": "obs-orca", holonomic only; empty:
+  // none): its obs-orca's values are read as a prior's.
+  std::string shield;
   pas::RobotOrcaParams robot_orca;
   pas::TrackerParams tracker;
   double robot_radius = 0, orca_radius_pad = 0, robot_max_speed = 0;
+  double robot_max_accel = 0;   // limits.robot_max_accel (read for a shield)
 };
 
 // The "archive/extra/metadata.json" member of a zip held in `bytes` (stored, not deflated).

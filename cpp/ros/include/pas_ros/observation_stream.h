@@ -86,6 +86,10 @@ class ObservationStream {
   bool goal_active() const { return goal_active_; }
   bool inputs_ok(const Now& now) const;  // goal active, scan, odometry and TF fresh
   double pose_yaw() const { return pose_yaw_; }  // newest heading from TF [rad]
+  // ObsOrca::shield of a holonomic action answering observation `obs_seq` (model.shield).
+  std::optional<pas::Vec2> shield(std::int64_t obs_seq, const pas::Vec2& pref) const {
+    return obs_orca_.shield(obs_seq, pref);
+  }
   std::int64_t observations() const { return obs_seq_; }
   std::int64_t episode_id() const { return episode_id_; }
   std::uint64_t bad_scans() const { return bad_scans_; }
