@@ -56,6 +56,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     del d["model"]["state_frame"]
     del d["model"]["prior"]
     del d["env"]["tracker"]
+    del d["model"]["shield"]
     for key in ("imitation", "imitation_coef", "imitation_frac"):
         del d["ppo"][key]
     for key in ("layout", "corridor_width", "corridor_length", "corner_arm_width",
@@ -72,6 +73,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     assert config_hash(load_config([], ["env.scenario.robot_visible=0.5"])) != before
     assert config_hash(load_config([], ["env.scenario.num_humans=[2,15]"])) != before
     assert config_hash(load_config([], ["pretrain.init=x.pt"])) != before
+    assert config_hash(load_config([], ["model.shield=obs-orca"])) != before
 
 
 def _detections_over(cfg, steps: int) -> list[np.ndarray]:
