@@ -56,8 +56,8 @@ it is and pas_driver shields it (ObsOrca::shield: the velocity obs-orca's ORCA s
 it as its preferred velocity, in the state of the observation it answers, then the env's
 limits). An untrained prior policy pushed by a constant (0.5, 0.5) m/s, so that the shield turns
 it, played in a scenario whose humans all have the driver's person_radius (0.35 m): here all
-four episodes end as the shielded core's, at the same step (successes in 28 to 101 steps), where
-the same policy without the shield collides in two of them.
+four episodes end as the shielded core's, at the same step (successes in 28 to 183 steps), where
+the same policy without the shield collides in three of them.
 
 Walls: ``sim.launch config:=configs/corridor.yaml`` (or ``corner.yaml``) makes the fake robot
 play that wall scenario (docs/walls.md, "On the robot"), whose wall returns the driver paints
