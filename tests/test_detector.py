@@ -57,6 +57,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     del d["model"]["prior"]
     del d["env"]["tracker"]
     del d["model"]["shield"]
+    del d["robot_orca"]["responsibility"]
     for key in ("imitation", "imitation_coef", "imitation_frac"):
         del d["ppo"][key]
     for key in ("layout", "corridor_width", "corridor_length", "corner_arm_width",
@@ -74,6 +75,7 @@ def test_a_default_detector_leaves_the_config_hash_as_it_was():
     assert config_hash(load_config([], ["env.scenario.num_humans=[2,15]"])) != before
     assert config_hash(load_config([], ["pretrain.init=x.pt"])) != before
     assert config_hash(load_config([], ["model.shield=obs-orca"])) != before
+    assert config_hash(load_config([], ["robot_orca.responsibility=1"])) != before
 
 
 def _detections_over(cfg, steps: int) -> list[np.ndarray]:

@@ -187,3 +187,30 @@ def test_the_option_at_its_default_keeps_the_config_hash_and_bad_values_are_refu
     assert config_hash(base) != config_hash(load_config([], ["model.shield=obs-orca"]))
     with pytest.raises(Exception, match="shield"):
         load_config([], ["model.shield=gt-orca"])
+
+
+def test_the_robots_share_of_the_avoidance_reaches_obs_orca_and_the_shield():
+    """robot_orca.responsibility (RVO2: 0.5) is the share of each person's avoidance the robot's
+    ORCA takes; 1 (people who do not see the robot) turns obs-orca and the shield further."""
+    from pas.sim.envs import CrowdVectorEnv
+
+    half = config_to_dict(_cfg().robot_orca)
+    whole = config_to_dict(_cfg("robot_orca.responsibility=1").robot_orca)
+    assert (half["responsibility"], whole["responsibility"]) == (0.5, 1.0)
+    env = CrowdVectorEnv(6, _cfg().env, seed_base=1000)
+    obs, _ = env.reset(seed=1000)
+    differ = 0
+    for _ in range(30):
+        a = env.orca_actions(False, half)
+        b = env.orca_actions(False, whole)
+        rush = -np.asarray(obs["state"][:, :2], np.float32)
+        differ += int(np.sum(np.linalg.norm(a - b, axis=1) > 1e-4))
+        differ += int(np.sum(np.linalg.norm(env.orca_shield(rush, half)
+                                            - env.orca_shield(rush, whole), axis=1) > 1e-4))
+        obs, *_ = env.step(a)
+    assert differ > 0
+    with pytest.raises(ValueError, match="robot_orca.responsibility"):
+        env.orca_actions(False, {**half, "responsibility": 1.5})
+    for bad in ("1.5", "-0.1"):
+        with pytest.raises(Exception, match="responsibility"):
+            load_config([], [f"robot_orca.responsibility={bad}"])

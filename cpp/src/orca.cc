@@ -102,6 +102,10 @@ void require_valid(const AgentParams<Real>& p) {
   require_positive("time_horizon_obst", p.time_horizon_obst);
   require_non_negative("radius", p.radius);
   require_non_negative("max_speed", p.max_speed);
+  if (!(p.responsibility >= Real(0) && p.responsibility <= Real(1))) {
+    throw std::invalid_argument("responsibility must be in [0, 1], got " +
+                                to_text(p.responsibility));
+  }
 }
 
 // Solves the 1D linear program on line `line_no` subject to lines [0, line_no) and the speed
@@ -863,8 +867,8 @@ void Simulator<Real>::add_agent_lines(const Agent& agent, std::vector<Line<Real>
       line.direction = Vec2(unit_w.y, -unit_w.x);
       u = (combined_radius * inv_time_step - w_length) * unit_w;
     }
-    // Each agent of the pair takes half of the avoidance.
-    line.point = agent.velocity + Real(0.5) * u;
+    // The agent takes its share of the avoidance (RVO2: half, each agent of the pair).
+    line.point = agent.velocity + agent.params.responsibility * u;
     lines.push_back(line);
   }
 }

@@ -38,6 +38,7 @@ Vec2 robot_orca_velocity(const RobotOrcaParams& o, const RobotOrcaBody& body,
   p.time_horizon_obst = o.time_horizon_obst;
   p.radius = body.radius + body.radius_pad + o.safety_space;
   p.max_speed = body.max_speed;
+  p.responsibility = o.responsibility;
   if (!planner) planner = std::make_unique<orca::Simulator<double>>(body.time_step, p);
   planner->set_time_step(body.time_step);
   planner->clear_agents();

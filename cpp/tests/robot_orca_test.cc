@@ -2,6 +2,7 @@
 // obs-orca action is the planner's on what the env exposes (an align test).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -154,4 +155,55 @@ TEST(RobotOrcaShieldTest, AUnicycleIsRefused) {
   CrowdEnv env(p);
   env.reset(1000);
   EXPECT_THROW(env.orca_shield(Vec2(0.1, 0.0), RobotOrcaParams()), std::invalid_argument);
+}
+
+namespace {
+
+// Closest approach [m] within `horizon` [s] of a robot at the origin moving at `v` to a still
+// point at `at`.
+double closest_approach(const Vec2& v, const Vec2& at, double horizon) {
+  const double vv = v.squaredNorm();
+  const double t = vv > 0 ? std::clamp(at.dot(v) / vv, 0.0, horizon) : 0.0;
+  return (t * v - at).norm();
+}
+
+}  // namespace
+
+TEST(RobotOrcaResponsibilityTest, TheWholeShareLeavesAStillPersonsVelocityObstacle) {
+  // A person standing in the robot's way does not avoid it. RVO2's half share moves the robot
+  // half way out of the velocity obstacle (it would touch the person within the horizon if the
+  // person did nothing); responsibility 1 moves it all the way out.
+  const RobotOrcaBody body;
+  const RobotOrcaState robot{Vec2(0, 0), Vec2(1.0, 0.0), 0.0, 0.0};
+  const std::vector<OrcaPerson> person = {{Circle{Vec2(3.0, 0.2), 0.3}, Vec2(0, 0)}};
+  RobotOrcaParams o;
+  const double combined = 2 * (0.3 + body.radius_pad + o.safety_space);
+  ASSERT_EQ(o.responsibility, 0.5);
+  const Vec2 half = robot_orca_velocity(o, body, robot, Vec2(1.0, 0.0), person);
+  o.responsibility = 1.0;
+  const Vec2 whole = robot_orca_velocity(o, body, robot, Vec2(1.0, 0.0), person);
+  EXPECT_LT(closest_approach(half, person[0].disk.center, o.time_horizon), combined - 0.05);
+  EXPECT_NEAR(closest_approach(whole, person[0].disk.center, o.time_horizon), combined, 1e-6);
+  EXPECT_GT(whole.norm(), 0.5);  // it goes round, it does not stop
+  o.responsibility = 0.0;  // the person would take it all: the robot keeps its preference
+  EXPECT_NEAR((robot_orca_velocity(o, body, robot, Vec2(1.0, 0.0), person) - Vec2(1.0, 0.0))
+                  .norm(), 0.0, 1e-12);
+}
+
+TEST(RobotOrcaResponsibilityTest, AShareOutsideZeroToOneIsRefused) {
+  RobotOrcaParams o;
+  for (double bad : {-0.1, 1.5, std::nan("")}) {
+    o.responsibility = bad;
+    try {
+      o.validate();
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("robot_orca.responsibility"), std::string::npos)
+          << e.what();
+    }
+    orca::AgentParams<double> p;
+    p.responsibility = bad;
+    orca::Simulator<double> sim(0.25, orca::AgentParams<double>());
+    EXPECT_THROW(sim.add_agent(OV(0.0, 0.0), p, OV(0.0, 0.0)), std::invalid_argument);
+  }
 }

@@ -196,6 +196,9 @@ struct RobotOrcaParams {
   double time_horizon_obst = 5.0;
   double safety_space = 0.15;  // added to every radius, robot and human
   double pref_speed = 2.0;     // preferred speed towards the goal [m/s]
+  // The robot's share of the avoidance of each person (orca::AgentParams::responsibility): 0.5
+  // as RVO2 (the people avoid it too), 1 where they do not see the robot.
+  double responsibility = 0.5;
   void validate() const;
 
   // The parameter table (see ScenarioParams::for_each_field).
@@ -208,6 +211,7 @@ struct RobotOrcaParams {
     f("time_horizon_obst", self.time_horizon_obst, R::above(0.0));
     f("safety_space", self.safety_space, R::at_least(0.0));
     f("pref_speed", self.pref_speed, R::at_least(0.0));
+    f("responsibility", self.responsibility, R::in(0.0, 1.0));
   }
 };
 

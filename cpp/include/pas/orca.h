@@ -104,6 +104,10 @@ struct AgentParams {
   Real radius = Real(0.3);
   // Largest speed the solver may choose, >= 0.
   Real max_speed = Real(1);
+  // Share of each agent-agent avoidance this agent takes, in [0, 1]. RVO2: 0.5 (each agent of a
+  // pair moves half way out of their velocity obstacle). 1: the agent avoids its neighbours
+  // alone, as it must where they do not avoid it (people who do not see a robot).
+  Real responsibility = Real(0.5);
 };
 
 // A directed ORCA line: the permitted half-plane of velocities lies to the left of `direction`

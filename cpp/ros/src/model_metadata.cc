@@ -211,6 +211,8 @@ void read_obs_orca_config(const Json& doc, ModelGeometry& g) {
   pas::RobotOrcaParams::for_each_field(g.robot_orca, [&](const char* key, auto& value,
                                                          const pas::ParamRule&) {
     using T = std::decay_t<decltype(value)>;
+    // Exported before the field existed: RVO2's half share, the value they were trained with.
+    if (std::string(key) == "responsibility" && !orca.fields.count(key)) return;
     value = std::is_integral_v<T> ? static_cast<T>(integer(orca, key, "config.robot_orca."))
                                   : static_cast<T>(number(orca, key, "config.robot_orca."));
   });

@@ -138,6 +138,8 @@ TEST(ModelMetadata, APriorPolicyBringsItsObsOrcaValues) {
   EXPECT_EQ(g.robot_orca.time_horizon_obst, 3.0);
   EXPECT_EQ(g.robot_orca.safety_space, 0.05);
   EXPECT_EQ(g.robot_orca.pref_speed, 1.25);
+  // Without robot_orca.responsibility (exported before it existed): RVO2's half share.
+  EXPECT_EQ(g.robot_orca.responsibility, 0.5);
   EXPECT_EQ(g.robot_radius, 0.25);
   EXPECT_EQ(g.orca_radius_pad, 0.02);
   EXPECT_EQ(g.robot_max_speed, 1.5);
@@ -165,7 +167,8 @@ TEST(ModelMetadata, AShieldedPolicyBringsItsObsOrcaValuesAndItsAccelerationLimit
   EXPECT_TRUE(pas_ros::parse_model_geometry(meta).shield.empty());
   const std::string shield = R"( "shield": "obs-orca", "config": {
    "robot_orca": {"neighbor_dist": 8.0, "max_neighbors": 7, "time_horizon": 4.0,
-                  "time_horizon_obst": 3.0, "safety_space": 0.05, "pref_speed": 1.25},
+                  "time_horizon_obst": 3.0, "safety_space": 0.05, "pref_speed": 1.25,
+                  "responsibility": 1.0},
    "env": {"scenario": {"robot_radius": 0.25, "orca_radius_pad": 0.02, "robot_max_speed": 1.5}}},)";
   meta.insert(meta.find("\"format\""), shield);
   refused(meta, "\"robot_max_speed\": 2.0}", "\"robot_max_speed\": 2.0}",
@@ -177,7 +180,10 @@ TEST(ModelMetadata, AShieldedPolicyBringsItsObsOrcaValuesAndItsAccelerationLimit
   EXPECT_TRUE(g.prior.empty());
   EXPECT_EQ(g.robot_max_accel, 1.5);
   EXPECT_EQ(g.robot_orca.pref_speed, 1.25);
+  EXPECT_EQ(g.robot_orca.responsibility, 1.0);
   EXPECT_EQ(g.robot_max_speed, 1.5);
+  refused(meta, "\"responsibility\": 1.0", "\"responsibility\": \"all\"",
+          "config.robot_orca.responsibility");
   refused(meta, "\"shield\": \"obs-orca\"", "\"shield\": \"gt-orca\"", "the obs-orca shield only");
   refused(meta, "\"kinematics\": \"holonomic\"", "\"kinematics\": \"unicycle\"",
           "takes a holonomic velocity");

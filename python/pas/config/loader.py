@@ -362,7 +362,8 @@ HASH_OMITS_AT_DEFAULT = ("env.detector", "ppo.rl_trains_encoder", "model.rl_feat
                          "env.scenario.corner_arm_width", "env.scenario.corner_arm_length",
                          "env.scenario.wall_thickness", "env.scenario.layout_angle",
                          "env.scenario.layout_mirror", "env.scenario.obstacles",
-                         "model.prior", "env.tracker", "model.shield")
+                         "model.prior", "env.tracker", "model.shield",
+                         "robot_orca.responsibility")
 
 
 def config_hash(cfg: Config) -> str:

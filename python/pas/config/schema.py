@@ -255,6 +255,9 @@ class RobotOrcaConfig:
     time_horizon_obst: float = _f(5.0, "obstacle time horizon [s]", lo=0, lo_open=True)
     safety_space: float = _f(0.15, "added to every radius in the robot's ORCA [m]", lo=0)
     pref_speed: float = _f(2.0, "preferred speed towards the goal [m/s]", lo=0)
+    responsibility: float = _f(0.5, "the robot's share of each person's avoidance, in [0, 1]: "
+                               "0.5 as RVO2 (people avoid it too), 1 for people blind to it",
+                               lo=0, hi=1)
 
 
 # ---- learning -----------------------------------------------------------------------------------
