@@ -92,6 +92,21 @@ def test_orca_report_over_two_crowds(tmp_path, capsys):
     assert "| policy | 2 | 4 |" in capsys.readouterr().out
 
 
+def test_a_variant_of_the_robot_orca_stands_beside_the_baseline(tmp_path):
+    variant = "obs-orca:robot_orca.responsibility=1,robot_orca.pref_speed=1.5"
+    res = report(tmp_path / "r", "--method", "obs-orca", "--method", variant, "--humans", "10",
+                 "--episodes", "4")
+    check_cells_and_tests(res)
+    assert res["policies"] == ["obs-orca", variant]
+    cells = {c["policy"]: c for c in res["cells"]}
+    assert cells[variant]["method"] == "obs-orca"
+    mine = load_config([], ["method=obs-orca", "robot_orca.responsibility=1",
+                            "robot_orca.pref_speed=1.5", "eval.episodes=4",
+                            "env.scenario.num_humans=10"])
+    assert cells[variant]["config_hash"] == config_hash(mine)
+    assert cells[variant]["config_hash"] != cells["obs-orca"]["config_hash"]
+
+
 def test_detector_levels_and_reference(tmp_path):
     res = report(tmp_path / "r", "--method", "gt-orca", "--method", "obs-orca", "--humans", "3",
                  "--level", "miss_prob=1", "--level", "latency_steps=1,position_noise=0.1",
@@ -142,6 +157,11 @@ def test_checkpoint_is_the_default_reference(tmp_path):
     (["--set", "env.scenario.time_step=-1"], "time_step"),
     (["--config", "/nonexistent/file.yaml"], "file.yaml"),
     (["--reference", "nobody"], "--reference 'nobody'"),
+    (["--method", "orca"], "the method must be one of"),
+    (["--method", "obs-orca:env.scenario.time_step=1"], "robot_orca.K=V"),
+    (["--method", "obs-orca:robot_orca.responsibility"], "robot_orca.K=V"),
+    (["--method", "obs-orca:robot_orca.responsibility=2"], "responsibility"),
+    (["--method", "obs-orca:robot_orca.pace=2"], "pace"),
     (["--set", "env.scenario.num_humans=4"], "num_humans is an axis .*use --humans"),
     (["--set", "env.scenario.robot_visible=1"], "robot_visible is an axis .*use --visible"),
     (["--set", "env.scenario={num_humans: [2, 8]}"], "use --humans"),

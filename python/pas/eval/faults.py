@@ -7,7 +7,8 @@ Usage::
     python -m pas.faults --method obs-orca --level latency_steps=1 \\
         --level latency_steps=2,position_noise=0.05 --episodes 50 --out runs/faults_mixed
 
-Every policy (``--method gt-orca|obs-orca``, ``--checkpoint DIR|FILE.pt``, each repeatable) plays
+Every policy (``--method gt-orca|obs-orca``, or a variant of its robot ORCA such as
+``--method obs-orca:robot_orca.responsibility=1``; ``--checkpoint DIR|FILE.pt``; each repeatable) plays
 the same test seeds at every fault level, so the levels differ only by the faults. A level is a
 set of ``env.detector`` values: ``--sweep KEY=V1,V2,...`` gives one level per value of one key
 (the plot's x axis is that value), ``--level K=V[,K=V...]`` one level each (x is its position).
@@ -104,8 +105,24 @@ def _level_overrides(level: dict) -> list[str]:
     return [f"env.detector.{k}={v}" for k, v in level["values"].items()]
 
 
+def method_variant(text: str) -> dict:
+    """A model-based policy of ``--method``: ``gt-orca`` or ``obs-orca``, or a variant of its robot
+    ORCA, ``obs-orca:robot_orca.K=V[,robot_orca.K=V...]`` (labelled by the whole text), e.g.
+    ``obs-orca:robot_orca.responsibility=1`` beside the plain baseline in one report."""
+    method, _, tail = text.partition(":")
+    if method not in ORCA_METHODS:
+        raise PasError(f"--method {text!r}: the method must be one of {', '.join(ORCA_METHODS)}")
+    sets = [kv.strip() for kv in tail.split(",")] if tail else []
+    for kv in sets:
+        key, eq, _ = kv.partition("=")
+        if not eq or not key.startswith("robot_orca.") or key == "robot_orca.":
+            raise PasError(f"--method {text!r}: after the colon, robot_orca.K=V values separated "
+                           f"by commas (a variant of the robot's ORCA), got {kv!r}")
+    return {"label": text, "method": method, "checkpoint": None, "sets": sets}
+
+
 def _policies(methods: Sequence[str], checkpoints: Sequence[str]) -> list[dict]:
-    out = [{"label": m, "method": m, "checkpoint": None} for m in methods]
+    out = [method_variant(m) for m in methods]
     for c in checkpoints:
         check_checkpoint(c)
         path = Path(c)
@@ -122,7 +139,8 @@ def _policies(methods: Sequence[str], checkpoints: Sequence[str]) -> list[dict]:
 def _cell_configs(policy: dict, levels: list[dict], files: Sequence[str],
                   overrides: Sequence[str], base: Config | None) -> list[Config]:
     """The resolved config of every level of one policy; fails on any bad value first."""
-    extra = [] if policy["method"] is None else [f"method={policy['method']}"]
+    extra = [] if policy["method"] is None else [f"method={policy['method']}",
+                                                   *policy.get("sets", [])]
     return [load_config(files, list(overrides) + _level_overrides(lv) + extra, base=base)
             for lv in levels]
 
@@ -210,8 +228,9 @@ def plot_rates(cells: list[dict], levels: list[dict], swept: str | None) -> byte
 
 def add_policy_arguments(p: argparse.ArgumentParser) -> None:
     """``--method`` and ``--checkpoint`` (also of pas.generalize): see ``_policies``."""
-    p.add_argument("--method", action="append", default=[], choices=ORCA_METHODS,
-                   help="a model-based policy (repeatable)")
+    p.add_argument("--method", action="append", default=[], metavar="M[:robot_orca.K=V,...]",
+                   help="a model-based policy, gt-orca or obs-orca, optionally a variant of its "
+                        "robot ORCA, e.g. obs-orca:robot_orca.responsibility=1 (repeatable)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="DIR|FILE.pt",
                    help="a learned policy: run folder or weights file (repeatable)")
 

@@ -8,8 +8,8 @@ Usage::
     python -m pas.generalize --method obs-orca --checkpoint runs/pas_vae --humans 4,8 \\
         --visible 0,1 --level miss_prob=0.2 --level latency_steps=1 --episodes 200 --out runs/gen
 
-Policies are those of ``pas.faults`` (``--method gt-orca|obs-orca``, ``--checkpoint DIR|FILE.pt``,
-each repeatable). A setting is one value of ``--visible`` (``env.scenario.robot_visible``) and one
+Policies are those of ``pas.faults`` (``--method gt-orca|obs-orca``, or a variant of its robot ORCA
+such as ``obs-orca:robot_orca.responsibility=1``; ``--checkpoint DIR|FILE.pt``; each repeatable). A setting is one value of ``--visible`` (``env.scenario.robot_visible``) and one
 ``--level K=V[,K=V...]`` of ``env.detector`` (default: none, a perfect detector unless
 ``--config`` / ``--set`` say otherwise); a cell is a policy, a setting and one crowd size of
 ``--humans`` (``env.scenario.num_humans``). Every cell plays the same test seeds
@@ -156,7 +156,7 @@ def _plan(policies: list[dict], settings: list[dict], humans: list[int], files: 
             if base.env.detector != DetectorConfig():
                 base = load_config([], PERFECT_DETECTOR, base=base)
             pol = {**pol, "weights_sha256": _weights_sha256(pol["checkpoint"])}
-        method = [] if pol["method"] is None else [f"method={pol['method']}"]
+        method = [] if pol["method"] is None else [f"method={pol['method']}", *pol["sets"]]
         visible_set = load_config(files, [*overrides, *method],
                                   base=base).env.scenario.robot_visible != 0
         for st in settings:
