@@ -36,6 +36,15 @@ env:
     progress_factor: 2.0
     spin_penalty: 0.0
     back_penalty: 0.0
+    layout: open
+    corridor_width: 3.0
+    corridor_length: 12.0
+    corner_arm_width: 2.5
+    corner_arm_length: 6.0
+    wall_thickness: 0.2
+    layout_angle: 0.0
+    layout_mirror: 0.0
+    obstacles: []
   laser:
     num_beams: 1440
     fov: 6.283185307179586
@@ -59,6 +68,9 @@ env:
     latency_steps:
     - 0
     - 1
+  tracker:
+    alpha: 1.0
+    max_gap: 1
   grid_source: scan
   obs_frames: 4
   gt_frames: 1
@@ -71,6 +83,7 @@ robot_orca:
   time_horizon_obst: 5.0
   safety_space: 0.15
   pref_speed: 2.0
+  responsibility: 1.0
 model:
   encoder: vae
   grid_input: obs
@@ -91,6 +104,8 @@ model:
   action_dist: gaussian
   state_frame: world
   rl_features: false
+  prior: obs-orca
+  shield: obs-orca
 ppo:
   num_envs: 32
   num_steps: 32
@@ -106,7 +121,7 @@ ppo:
   learning_rate: 0.0003
   adam_eps: 1.0e-05
   max_grad_norm: 0.5
-  total_steps: 3000000
+  total_steps: 1000000
   pas_coef: 0.1
   kl_coef: 0.00025
   est_coef: 0.0
@@ -117,6 +132,9 @@ ppo:
   anneal_lr: true
   anneal_knee_frac: 0.75
   anneal_knee_lr: 3.0e-05
+  imitation: ''
+  imitation_coef: 1.0
+  imitation_frac: 0.5
 pretrain:
   train_episodes: 1000
   val_episodes: 100
@@ -148,7 +166,7 @@ train:
   device: auto
   torch_threads: 1
   log_interval: 10
-  val_interval: 45
+  val_interval: 15
   checkpoint_interval: 15
   async_collect: true
   keep_top: 12
