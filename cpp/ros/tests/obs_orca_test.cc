@@ -249,48 +249,53 @@ TEST(ObsOrca, ParametersAreCheckedWithTheDriversNames) {
 // driver's person_radius. Where the association is the simulator's, the velocity the robot side
 // sends is the velocity the env moved the robot with, bit for bit.
 TEST(ObsOrcaShieldTest, TheShieldedVelocityIsTheCoresWhereAssociated) {
-  pas::EnvParams p;
-  p.scenario.human_radius_min = p.scenario.human_radius_max = 0.35;
-  const pas::RobotOrcaParams orca;
-  pas_ros::ObsOrcaParams q;
-  q.orca = orca;
-  q.body = pas::RobotOrcaBody::of(p.scenario);
-  q.person_radius = 0.35;
-  q.robot_max_accel = p.scenario.robot_max_accel;
-  pas_ros::ObsOrca robot_side(q);
-  pas::CrowdEnv env(p);
-  int steps = 0, equal = 0, turned = 0, collisions = 0;
-  for (int e = 0; e < 20; ++e) {
-    env.reset(1000 + e);
-    robot_side.reset();
-    for (int t = 0; t < p.scenario.max_steps; ++t) {
-      std::vector<pas::Vec2> centres;
-      for (const pas::Detection& d : env.detections()) centres.push_back(d.disk.center);
-      const pas::RobotOrcaState state{env.robot_position(), env.robot_velocity(),
-                                      env.robot_heading(), env.robot_speed_command()};
-      robot_side.action(state, env.goal(), centres, t * p.scenario.time_step, t + 1);
-      const pas::Vec2 rush = (env.goal() - env.robot_position()).normalized() * 1.5;
-      const std::optional<pas::Vec2> mine = robot_side.shield(t + 1, rush);
-      ASSERT_TRUE(mine.has_value());
-      const pas::Vec2 core = env.orca_shield(rush, orca);
-      turned += (core - rush).norm() > 1e-6;
-      const pas::StepResult r = env.step(core.x(), core.y());
-      ++steps;
-      equal += *mine == env.robot_velocity();
-      if (r.terminated || r.truncated) {
-        collisions += r.code == pas::kInfoCollision;
-        break;
+  // RVO2's half share of each avoidance and the whole one (robot_orca.responsibility).
+  for (const double share : {0.5, 1.0}) {
+    pas::EnvParams p;
+    p.scenario.human_radius_min = p.scenario.human_radius_max = 0.35;
+    pas::RobotOrcaParams orca;
+    orca.responsibility = share;
+    pas_ros::ObsOrcaParams q;
+    q.orca = orca;
+    q.body = pas::RobotOrcaBody::of(p.scenario);
+    q.person_radius = 0.35;
+    q.robot_max_accel = p.scenario.robot_max_accel;
+    pas_ros::ObsOrca robot_side(q);
+    pas::CrowdEnv env(p);
+    int steps = 0, equal = 0, turned = 0, collisions = 0;
+    for (int e = 0; e < 20; ++e) {
+      env.reset(1000 + e);
+      robot_side.reset();
+      for (int t = 0; t < p.scenario.max_steps; ++t) {
+        std::vector<pas::Vec2> centres;
+        for (const pas::Detection& d : env.detections()) centres.push_back(d.disk.center);
+        const pas::RobotOrcaState state{env.robot_position(), env.robot_velocity(),
+                                        env.robot_heading(), env.robot_speed_command()};
+        robot_side.action(state, env.goal(), centres, t * p.scenario.time_step, t + 1);
+        const pas::Vec2 rush = (env.goal() - env.robot_position()).normalized() * 1.5;
+        const std::optional<pas::Vec2> mine = robot_side.shield(t + 1, rush);
+        ASSERT_TRUE(mine.has_value());
+        const pas::Vec2 core = env.orca_shield(rush, orca);
+        turned += (core - rush).norm() > 1e-6;
+        const pas::StepResult r = env.step(core.x(), core.y());
+        ++steps;
+        equal += *mine == env.robot_velocity();
+        if (r.terminated || r.truncated) {
+          collisions += r.code == pas::kInfoCollision;
+          break;
+        }
       }
     }
+    std::printf("[ parity   ] shield, responsibility %.1f: %d steps, %d equal to the core's, %d "
+                "turned by the shield, %d collisions in 20 episodes\n", share, steps, equal,
+                turned, collisions);
+    EXPECT_GT(turned, steps / 10);
+    EXPECT_GT(equal, steps * 95 / 100);
+    // What the shield holds: the last kScenesKept observations of this episode only.
+    EXPECT_TRUE(robot_side.shield(1, pas::Vec2(1.0, 0.0)) == std::nullopt);
+    robot_side.reset();
+    EXPECT_TRUE(robot_side.shield(steps, pas::Vec2(1.0, 0.0)) == std::nullopt);
   }
-  std::printf("[ parity   ] shield: %d steps, %d equal to the core's, %d turned by the shield, "
-              "%d collisions in 20 episodes\n", steps, equal, turned, collisions);
-  EXPECT_GT(turned, steps / 10);
-  EXPECT_GT(equal, steps * 95 / 100);
-  // What the shield holds: the last kScenesKept observations of this episode only.
-  EXPECT_TRUE(robot_side.shield(1, pas::Vec2(1.0, 0.0)) == std::nullopt);
-  robot_side.reset();
-  EXPECT_TRUE(robot_side.shield(steps, pas::Vec2(1.0, 0.0)) == std::nullopt);
 }
 
 TEST(ObsOrcaShieldTest, ANonFinitePreferenceIsAStandstillPreference) {
