@@ -94,6 +94,7 @@ model:
   state_frame: world
   rl_features: false
   prior: ''
+  shield: ''
 ppo:
   num_envs: 32
   num_steps: 32
