@@ -8,7 +8,7 @@ env:
     num_humans:
     - 2
     - 15
-    robot_visible: 0.0
+    robot_visible: 0.5
     human_radius_min: 0.3
     human_radius_max: 0.4
     human_speed_min: 0.5
@@ -161,7 +161,7 @@ eval:
   - 0.4
   - 0.6
 train:
-  seed: 0
+  seed: 1
   train_seed_base: 2000
   device: auto
   torch_threads: 1
