@@ -127,7 +127,7 @@ def _policies(methods: Sequence[str], checkpoints: Sequence[str]) -> list[dict]:
         check_checkpoint(c)
         path = Path(c)
         label = path.name if path.is_dir() else f"{path.parent.name}/{path.stem}"
-        out.append({"label": label, "method": None, "checkpoint": c})
+        out.append({"label": label, "method": None, "checkpoint": c, "sets": []})
     labels = [p["label"] for p in out]
     if not out:
         raise PasError("give at least one --method or --checkpoint")
@@ -139,8 +139,7 @@ def _policies(methods: Sequence[str], checkpoints: Sequence[str]) -> list[dict]:
 def _cell_configs(policy: dict, levels: list[dict], files: Sequence[str],
                   overrides: Sequence[str], base: Config | None) -> list[Config]:
     """The resolved config of every level of one policy; fails on any bad value first."""
-    extra = [] if policy["method"] is None else [f"method={policy['method']}",
-                                                   *policy.get("sets", [])]
+    extra = ([] if policy["method"] is None else [f"method={policy['method']}"]) + policy["sets"]
     return [load_config(files, list(overrides) + _level_overrides(lv) + extra, base=base)
             for lv in levels]
 

@@ -156,7 +156,7 @@ def _plan(policies: list[dict], settings: list[dict], humans: list[int], files: 
             if base.env.detector != DetectorConfig():
                 base = load_config([], PERFECT_DETECTOR, base=base)
             pol = {**pol, "weights_sha256": _weights_sha256(pol["checkpoint"])}
-        method = [] if pol["method"] is None else [f"method={pol['method']}", *pol["sets"]]
+        method = ([] if pol["method"] is None else [f"method={pol['method']}"]) + pol["sets"]
         visible_set = load_config(files, [*overrides, *method],
                                   base=base).env.scenario.robot_visible != 0
         for st in settings:
